@@ -1,0 +1,93 @@
+"""Optional Numba compilation of the project's own equations (``pip install numba``, extra ``fast``).
+
+Nothing here is a second copy of the physics: the scalar implementations of the elementwise helpers
+of :mod:`ballbeam_gym._xp` are registered with Numba, the equation modules' functions are
+registered as jit-able as they are, and :func:`ballbeam_gym.integrator.integrate` is compiled
+unchanged. The results equal the pure-Python ones (the tests compare them); only the speed differs.
+Compilation takes a few seconds once per process, on first use.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from typing import Any
+
+import numba
+import numpy as np
+from numba.extending import overload, register_jitable
+
+from . import _xp, dynamics, fuzzy, integrator, reward
+from .params import Coefficients
+
+__all__ = ["integrate_rows", "integrate_scalar"]
+
+
+def _register() -> None:
+    scalar_impls: dict[str, Any] = {
+        "sin": lambda x: lambda x: math.sin(x),
+        "cos": lambda x: lambda x: math.cos(x),
+        "sqrt": lambda x: lambda x: math.sqrt(x),
+        "asin": lambda x: lambda x: math.asin(x),
+        "exp": lambda x: lambda x: math.exp(x),
+        "tanh": lambda x: lambda x: math.tanh(x),
+        "minimum": lambda a, b: lambda a, b: min(a, b),
+        "maximum": lambda a, b: lambda a, b: max(a, b),
+        "clip": lambda x, lo, hi: lambda x, lo, hi: min(max(x, lo), hi),
+        "where": lambda c, a, b: lambda c, a, b: a if c else b,
+    }
+    for name, impl in scalar_impls.items():
+        overload(getattr(_xp, name))(impl)
+
+    def sign_impl(x: Any) -> Any:
+        def impl(x: Any) -> Any:
+            return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+        return impl
+
+    overload(_xp.sign)(sign_impl)
+    for module in (dynamics, fuzzy, integrator, reward):
+        for _, func in inspect.getmembers(module, inspect.isfunction):
+            if func.__module__ == module.__name__:
+                register_jitable(func)
+
+
+_register()
+
+#: :func:`ballbeam_gym.integrator.integrate` compiled for one plant (floats).
+integrate_scalar = numba.njit(integrator.integrate)
+
+
+@numba.njit(parallel=True)
+def integrate_rows(
+    model: int,
+    x: np.ndarray,
+    u: np.ndarray,
+    tick: np.ndarray,
+    n_ticks: int,
+    start: np.ndarray,
+    end: np.ndarray,
+    force: np.ndarray,
+    c: Coefficients,
+    omega: float,
+    h: float,
+    x3_stop: float,
+) -> None:  # pragma: no cover - compiled
+    """Advance every row of ``x`` (shape ``(4, n)``) in place over one control period.
+
+    Row ``i`` runs :func:`~ballbeam_gym.integrator.integrate` with ``u[i]``, ``tick[i]``, the
+    disturbance triple ``(start[i], end[i], force[i])`` and the i-th entry of every field of ``c``.
+    """
+    for i in numba.prange(x.shape[1]):
+        ci = Coefficients(
+            c.A[i], c.J0[i], c.m_B[i], c.C[i], c.D[i], c.E[i], c.F[i], c.G[i], c.g[i], c.l[i],
+            c.l_over_d[i], c.inv_m_eff[i],
+        )  # fmt: skip
+        x1, x2, x3, x4 = integrator.integrate(
+            model, x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
+            (start[i], end[i], force[i]), ci, omega, h, x3_stop, None,
+        )  # fmt: skip
+        x[0, i] = x1
+        x[1, i] = x2
+        x[2, i] = x3
+        x[3, i] = x4

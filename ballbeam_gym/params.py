@@ -1,0 +1,279 @@
+"""Physical parameters of the ball-and-beam rig: Table I of the paper and its derived constants.
+
+The paper's conventions are kept: subscript ``B`` is the **ball**, subscript ``b`` the **beam**.
+Every quantity is in SI units.
+
+| Symbol | Field  | Table I value | Unit     | Meaning                                   |
+|--------|--------|---------------|----------|-------------------------------------------|
+| m_B    | ``m_B`` | 0.0282       | kg       | mass of the ball                          |
+| R      | ``R``   | 0.0095       | m        | radius of the ball                        |
+| J_B    | ``J_B`` | 1.0469e-6    | kg m^2   | inertia of the ball                       |
+| m_b    | ``m_b`` | 0.334        | kg       | mass of the beam                          |
+| l      | ``l``   | 0.4          | m        | beam length                               |
+| d      | ``d``   | 0.04         | m        | radius of the large gear                  |
+| J_b    | ``J_b`` | 0.017813     | kg m^2   | inertia of the beam (= m_b l^2 / 3)       |
+| K_b    | ``K_b`` | 0.1491       | V s/rad  | back-EMF constant                         |
+| K_t    | ``K_t`` | 0.1491       | N m/A    | torque constant                           |
+| R_a    | ``R_a`` | 18.91        | ohm      | armature resistance                       |
+| g      | ``g``   | 9.8          | m/s^2    | acceleration of gravity                   |
+| n      | ``n``   | 4.2          | -        | gear ratio                                |
+
+Two limits of the rig are not in Table I and are this project's choice (see the README):
+
+| Field     | Default | Unit | Meaning                                                        |
+|-----------|---------|------|----------------------------------------------------------------|
+| ``x3_stop`` | 0.095  | rad  | beam stops at ``|x3| = x3_stop`` (inelastic)                   |
+| ``u_max``   | 12.0   | V    | motor supply: the voltage is saturated at ``+-u_max``          |
+
+Model (7) exists only for ``|(l/d) sin x3| < 1``, i.e. ``|x3| < asin(d/l) = 0.10017`` rad, where the
+lever is vertical. The motor's torque on the beam carries ``cos(theta) = sqrt(1 - ((l/d) sin x3)^2)``,
+which vanishes at that limit, so the stops must sit short of it: at ``x3_stop = 0.095`` rad
+``cos(theta) = 0.316`` and the supply of 12 V gives ``C cos(theta) u_max = 1.26`` N m against at most
+``E + F l = 0.77`` N m of weight (nominal ball at the far end), so the beam can always be driven
+off either stop with a margin of 1.6x.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+__all__ = [
+    "NOMINAL_BALL",
+    "NOMINAL_INERTIA_FACTOR",
+    "SMALL_BALL",
+    "Ball",
+    "BallBeamParams",
+    "Coefficients",
+    "resolve_ball",
+]
+
+
+def _check_positive(owner: str, **values: float) -> None:
+    for name, value in values.items():
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Ball:
+    """A solid ball rolling on the beam.
+
+    Attributes:
+        mass: m_B, mass of the ball (kg).
+        radius: R, radius of the ball (m).
+        inertia: J_B, moment of inertia of the ball about its centre (kg m^2).
+    """
+
+    mass: float
+    radius: float
+    inertia: float
+
+    def __post_init__(self) -> None:
+        _check_positive("Ball", mass=self.mass, radius=self.radius, inertia=self.inertia)
+
+    @classmethod
+    def from_mass_radius(
+        cls, mass: float, radius: float, inertia_factor: float | None = None
+    ) -> Ball:
+        """A ball of the given mass and radius with ``J_B = inertia_factor * m_B * R^2``.
+
+        Args:
+            mass: m_B (kg), > 0.
+            radius: R (m), > 0.
+            inertia_factor: J_B / (m_B R^2); default :data:`NOMINAL_INERTIA_FACTOR`, the factor
+                of Table I's ball (0.4113, a solid sphere would give 0.4), so that every ball built
+                this way rolls like the rig's own ball: A of eq. (6) is the same for all of them.
+
+        Returns:
+            The ball.
+        """
+        factor = NOMINAL_INERTIA_FACTOR if inertia_factor is None else inertia_factor
+        _check_positive("Ball", mass=mass, radius=radius, inertia_factor=factor)
+        return cls(mass=float(mass), radius=float(radius), inertia=factor * mass * radius**2)
+
+    def as_dict(self) -> dict[str, float]:
+        """The ball as ``{"mass": kg, "radius": m, "inertia": kg m^2}``."""
+        return {"mass": self.mass, "radius": self.radius, "inertia": self.inertia}
+
+
+#: Table I's ball.
+NOMINAL_BALL = Ball(mass=0.0282, radius=0.0095, inertia=1.0469e-6)
+#: J_B / (m_B R^2) of Table I's ball (0.41134).
+NOMINAL_INERTIA_FACTOR = NOMINAL_BALL.inertia / (NOMINAL_BALL.mass * NOMINAL_BALL.radius**2)
+#: The paper's small ball of cases 3 and 4 (m_B = 0.0217 kg, R = 0.00873 m). The paper gives no
+#: inertia for it; it gets the nominal ball's inertia factor (J_B = 6.803e-7 kg m^2).
+SMALL_BALL = Ball.from_mass_radius(0.0217, 0.00873)
+
+_NAMED_BALLS = {"nominal": NOMINAL_BALL, "small": SMALL_BALL}
+
+
+def resolve_ball(ball: Any) -> Ball:
+    """Turn a ball specification into a :class:`Ball`.
+
+    Args:
+        ball: ``"nominal"``, ``"small"``, a :class:`Ball`, or a mapping with ``"mass"`` (kg) and
+            ``"radius"`` (m) and optionally ``"inertia"`` (kg m^2; default: the nominal inertia
+            factor times m R^2).
+
+    Returns:
+        The ball.
+
+    Raises:
+        ValueError: for an unknown name, a mapping with other keys, or non-positive values.
+    """
+    if isinstance(ball, Ball):
+        return ball
+    if isinstance(ball, str):
+        if ball not in _NAMED_BALLS:
+            raise ValueError(f"unknown ball {ball!r}; valid names are {sorted(_NAMED_BALLS)}")
+        return _NAMED_BALLS[ball]
+    if isinstance(ball, dict):
+        keys = set(ball)
+        if not {"mass", "radius"} <= keys <= {"mass", "radius", "inertia"}:
+            raise ValueError(
+                f"a ball mapping needs the keys 'mass' and 'radius' (and optionally 'inertia'), "
+                f"got {sorted(keys)}"
+            )
+        if "inertia" in ball:
+            return Ball(float(ball["mass"]), float(ball["radius"]), float(ball["inertia"]))
+        return Ball.from_mass_radius(float(ball["mass"]), float(ball["radius"]))
+    raise ValueError(
+        f"a ball is 'nominal', 'small', a Ball or {{'mass': kg, 'radius': m}}, got {ball!r}"
+    )
+
+
+class Coefficients(NamedTuple):
+    """The constants of eqs. (6)-(8) in the form the equations use.
+
+    Each field is a float, or for a batch of plants with different balls a NumPy array of one value
+    per plant. Built by :meth:`BallBeamParams.coefficients`.
+    """
+
+    A: Any  #: A = (1 + J_B / (m_B R^2))^-1 (-)
+    J0: Any  #: J_B + J_b, so that B(x1) = 1 / (J0 + m_B x1^2) (kg m^2)
+    m_B: Any  #: ball mass (kg)
+    C: Any  #: C = n K_t l / (R_a d) (N m / V)
+    D: Any  #: D = n^2 K_t K_b l^2 / (R_a d^2) (N m s / rad)
+    E: Any  #: E = l m_b g / 2 (N m)
+    F: Any  #: F = m_B g (N)
+    G: Any  #: G = 2 m_B (kg)
+    g: Any  #: acceleration of gravity (m/s^2)
+    l: Any  # noqa: E741  #: beam length (m): the ball is on the beam for 0 <= x1 <= l
+    l_over_d: Any  #: l / d (-)
+    inv_m_eff: Any  #: 1 / (m_B + J_B / R^2): the ball's acceleration per newton of tau_B (1/kg)
+
+
+@dataclass(frozen=True)
+class BallBeamParams:
+    """Table I of the paper plus the rig's stops and supply; see the module docstring.
+
+    Frozen: build variants with :func:`dataclasses.replace` (``replace(p, m_b=0.4)``) or
+    :meth:`with_ball`. The derived constants A-G of eq. (6) are properties.
+    """
+
+    m_B: float = NOMINAL_BALL.mass
+    R: float = NOMINAL_BALL.radius
+    J_B: float = NOMINAL_BALL.inertia
+    m_b: float = 0.334
+    l: float = 0.4  # noqa: E741  (the paper's symbol)
+    d: float = 0.04
+    J_b: float = 0.017813
+    K_b: float = 0.1491
+    K_t: float = 0.1491
+    R_a: float = 18.91
+    g: float = 9.8
+    n: float = 4.2
+    x3_stop: float = 0.095
+    u_max: float = 12.0
+
+    def __post_init__(self) -> None:
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        _check_positive("BallBeamParams", **fields)
+        if self.x3_stop >= self.x3_singular:
+            raise ValueError(
+                f"BallBeamParams.x3_stop must lie in (0, asin(d/l)) = (0, {self.x3_singular:.5f}) "
+                f"rad, where model (7) exists; got {self.x3_stop!r}"
+            )
+
+    # --- the ball -------------------------------------------------------------------------------
+    @property
+    def ball(self) -> Ball:
+        """The ball of these parameters."""
+        return Ball(mass=self.m_B, radius=self.R, inertia=self.J_B)
+
+    def with_ball(self, ball: Ball | str | dict[str, float]) -> BallBeamParams:
+        """The same rig with another ball (see :func:`resolve_ball` for the accepted forms)."""
+        b = resolve_ball(ball)
+        return dataclasses.replace(self, m_B=b.mass, R=b.radius, J_B=b.inertia)
+
+    # --- derived constants of eq. (6) -------------------------------------------------------------
+    @property
+    def A(self) -> float:
+        """A = (1 + J_B / (m_B R^2))^-1, eq. (6) (-); 0.70854 for Table I (erratum: J_B, not J_b)."""
+        return 1.0 / (1.0 + self.J_B / (self.m_B * self.R**2))
+
+    def B(self, x1: Any) -> Any:
+        """The inverse inertia ``B(x1) = (J_B + J_b + m_B x1^2)^-1`` of eq. (6) (1 / (kg m^2)).
+
+        Args:
+            x1: ball position (m), float or array.
+        """
+        return 1.0 / (self.J_B + self.J_b + self.m_B * x1 * x1)
+
+    @property
+    def C(self) -> float:
+        """C = n K_t l / (R_a d), eq. (6) (N m / V); 0.33116 for Table I.
+
+        The paper writes K_b for the torque constant; Table I has K_t = K_b, so the value is the same.
+        """
+        return self.n * self.K_t * self.l / (self.R_a * self.d)
+
+    @property
+    def D(self) -> float:
+        """D = n^2 K_t K_b l^2 / (R_a d^2), eq. (6) (N m s / rad); 2.07378 for Table I."""
+        return (self.n * self.l) ** 2 * self.K_t * self.K_b / (self.R_a * self.d**2)
+
+    @property
+    def E(self) -> float:
+        """E = l m_b g / 2, eq. (6): weight torque of the beam (N m); 0.65464 for Table I."""
+        return 0.5 * self.l * self.m_b * self.g
+
+    @property
+    def F(self) -> float:
+        """F = m_B g, eq. (6): weight of the ball (N); 0.27636 for Table I."""
+        return self.m_B * self.g
+
+    @property
+    def G(self) -> float:
+        """G = 2 m_B, eq. (6) (kg); 0.0564 for Table I."""
+        return 2.0 * self.m_B
+
+    @property
+    def x3_singular(self) -> float:
+        """asin(d/l) (rad): the beam angle where the lever is vertical and model (7) ends (0.10017)."""
+        return math.asin(min(self.d / self.l, 1.0))
+
+    @property
+    def effective_ball_mass(self) -> float:
+        """m_B + J_B / R^2 (kg): the ball's inertia along the beam; tau_B divides by it (eq. (3))."""
+        return self.m_B + self.J_B / self.R**2
+
+    def coefficients(self) -> Coefficients:
+        """The constants the equations of :mod:`ballbeam_gym.dynamics` use, as floats."""
+        return Coefficients(
+            A=self.A,
+            J0=self.J_B + self.J_b,
+            m_B=self.m_B,
+            C=self.C,
+            D=self.D,
+            E=self.E,
+            F=self.F,
+            G=self.G,
+            g=self.g,
+            l=self.l,
+            l_over_d=self.l / self.d,
+            inv_m_eff=1.0 / self.effective_ball_mass,
+        )

@@ -1,0 +1,166 @@
+"""The policy contract shared by every controller: Stable-Baselines3's ``predict``.
+
+``predict(observation, state=None, episode_start=None, deterministic=True) -> (actions, state)``
+takes one ``BallBeam-v0`` observation ``[x1, x2, x3, x4, y_d]`` of shape ``(5,)`` or a batch
+``(n_envs, 5)`` and returns volts shaped ``(1,)`` or ``(n_envs, 1)``, clipped to the supply.
+Everything that lives for one episode is in the returned ``state``, a float64 array of one row per
+env whose columns are the controller's :attr:`Controller.state_fields`; a row whose
+``episode_start`` is True, and every row when ``state`` is None, starts afresh. The controller
+object itself holds only its design (gains and the parameters it designs with), so one object
+serves any number of envs, and Stable-Baselines3's ``evaluate_policy`` drives it like a model.
+
+A control law is written once as :meth:`Controller._law` on the elementwise helpers of
+:mod:`ballbeam_gym._xp`: one observation runs it on Python floats (a few microseconds), a batch on
+NumPy arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ballbeam_gym.params import BallBeamParams, Coefficients
+
+__all__ = ["Controller"]
+
+_OBS_SIZE = 5
+
+
+class Controller(ABC):
+    """Base class of the classical controllers.
+
+    Args:
+        params: the plant parameters the controller designs with (default: Table I's nominal
+            values). The plant's own parameters live in the env; passing different ones here is
+            how model mismatch is studied.
+        dt: control period (s), the env's ``dt``.
+    """
+
+    #: Names of the columns of the per-episode state; the first is always ``"initialised"``.
+    state_fields: ClassVar[tuple[str, ...]] = ("initialised",)
+
+    def __init__(self, params: BallBeamParams | None = None, dt: float = 0.001) -> None:
+        self.params = BallBeamParams() if params is None else params
+        if not isinstance(self.params, BallBeamParams):
+            raise ValueError(f"params must be a BallBeamParams, got {type(self.params).__name__}")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a finite control period > 0 s, got {dt!r}")
+        self.dt = float(dt)
+        self.u_max = self.params.u_max
+        self.c: Coefficients = self.params.coefficients()
+
+    # --- the contract -----------------------------------------------------------------------------
+    def initial_state(self, n_envs: int = 1) -> np.ndarray:
+        """A fresh state for ``n_envs`` envs: every row uninitialised.
+
+        Args:
+            n_envs: number of rows.
+
+        Returns:
+            ``(n_envs, len(state_fields))`` zeros.
+        """
+        return np.zeros((n_envs, len(self.state_fields)), dtype=np.float64)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Volts for one observation or a batch.
+
+        Args:
+            observation: ``[x1, x2, x3, x4, y_d]``, shape ``(5,)`` or ``(n_envs, 5)``.
+            state: the state returned by the previous call, or ``None`` to start every row afresh.
+            episode_start: booleans, one per row; True re-initialises that row.
+            deterministic: accepted for Stable-Baselines3 compatibility; the controllers are
+                deterministic.
+
+        Returns:
+            ``(actions, state)``: volts of shape ``(1,)`` or ``(n_envs, 1)`` (float32, within
+            ``+-u_max``), and the new state ``(n_envs, len(state_fields))``.
+
+        Raises:
+            ValueError: for an observation of the wrong shape or with non-finite entries, or a
+                state or ``episode_start`` that does not match it.
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        if obs.ndim not in (1, 2) or obs.shape[-1] != _OBS_SIZE:
+            raise ValueError(
+                f"observation must have shape ({_OBS_SIZE},) or (n_envs, {_OBS_SIZE}) "
+                f"[x1, x2, x3, x4, y_d], got shape {obs.shape}"
+            )
+        if not np.isfinite(obs).all():
+            raise ValueError(f"observation must be finite, got {obs!r}")
+        obs = obs.reshape(-1, _OBS_SIZE)
+        n = obs.shape[0]
+        width = len(self.state_fields)
+        if state is None:
+            rows = self.initial_state(n)
+        else:
+            rows = np.array(state, dtype=np.float64)
+            if rows.shape != (n, width):
+                raise ValueError(
+                    f"state must have shape ({n}, {width}) for {n} observation(s) "
+                    f"(columns {self.state_fields}), got shape {rows.shape}"
+                )
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.shape != (n,):
+                raise ValueError(
+                    f"episode_start must have {n} entries, one per observation, got shape "
+                    f"{np.shape(episode_start)}"
+                )
+            rows[starts] = 0.0
+        if n == 1:
+            out = self._law(*obs[0].tolist(), *rows[0].tolist())
+            u = np.array([out[0]], dtype=np.float64)
+            new_state = np.array([out[1:]], dtype=np.float64)
+        else:
+            out = self._law(*obs.T, *rows.T)
+            u = np.asarray(out[0], dtype=np.float64)
+            new_state = np.stack(np.broadcast_arrays(*out[1:]), axis=1)
+        if not (np.isfinite(u).all() and np.isfinite(new_state).all()):
+            raise FloatingPointError(
+                f"{type(self).__name__} produced a non-finite output for observation {obs!r}; "
+                "this is a bug, please report it"
+            )
+        actions = np.clip(u, -self.u_max, self.u_max).astype(np.float32)
+        return (actions if single else actions.reshape(n, 1)), new_state
+
+    def state_dict(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        """The columns of a state by name.
+
+        Args:
+            state: a state returned by :meth:`predict`.
+
+        Returns:
+            ``{field: column}``.
+        """
+        rows = np.atleast_2d(state)
+        return {name: rows[:, i] for i, name in enumerate(self.state_fields)}
+
+    # --- what a controller implements --------------------------------------------------------------
+    @abstractmethod
+    def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, *state: Any) -> tuple[Any, ...]:
+        """One control step on floats or arrays.
+
+        Args:
+            x1: ball position (m).
+            x2: ball velocity (m/s).
+            x3: beam angle (rad).
+            x4: beam angular velocity (rad/s).
+            y_d: setpoint (m).
+            *state: the columns of :attr:`state_fields`, ``initialised`` first (0 or 1).
+
+        Returns:
+            ``(u, *new_state)``: the voltage before clipping and the new columns.
+        """
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(dt={self.dt})"

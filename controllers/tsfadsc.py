@@ -1,0 +1,136 @@
+"""T-S fuzzy model-based adaptive dynamic surface control (TSFADSC), Section IV of the paper."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+from ballbeam_gym import _xp as xp
+from ballbeam_gym.fuzzy import OMEGA, ts_coefficients
+from ballbeam_gym.params import BallBeamParams
+
+from ._dsc_common import check_gains, low_pass, voltage_58
+from .base import Controller
+
+__all__ = ["TSFADSC"]
+
+SWITCHING = ("saturation", "sign")
+
+
+class TSFADSC(Controller):
+    """The TSFADSC of (30)-(59).
+
+    Per sample, with y_d read from the observation and constant within an episode (y_d' = 0) and
+    ``sw`` the switching function:
+
+    * ``S1 = x1 - y_d``, ``x̄2 = -k1 S1 - rho_1 sw(S1)`` (30), (34); filter (37);
+    * ``S2 = x2 - x_2d``, ``x̄3 = [-k2 S2 - sum h_i a_1i + x_2d' - rho_2 sw(S2)] / sum h_i a_2i``
+      (38), (42) with the T-S model of :mod:`ballbeam_gym.fuzzy`; x̄3 is limited to
+      ``+-x3_command_limit``; filter (45);
+    * ``S3 = x3 - x_3d``, ``x̄4 = -k3 S3 + x_3d' - rho_3 sw(S3)`` (46), (50); filter (53);
+    * ``S4 = x4 - x_4d``, u from (58) with ``-k4 S4 - rho_4 sw(S4)``;
+    * the adaptive laws ``rho_i' = beta_i |S_i|`` (35), (43), (51), (59), integrated at dt.
+
+    Departures from the paper's literal law (defaults; see the README for the measurements):
+
+    * ``switching="saturation"``: ``sw(S_i) = sat(S_i / phi_i)`` with the boundary layers
+      ``boundary_layer = (phi_1..phi_4)``. ``switching="sign"`` is the paper's ``sign(S_i)``.
+    * ``x3_command_limit``: x̄3 is clipped so the filtered beam-angle command stays inside the
+      beam's stops. ``None`` removes the limit (the paper has none).
+
+    Args:
+        params: the parameters the controller designs with (default: Table I).
+        dt: control period (s).
+        omega: the T-S sector bound on |x4| (rad/s); the paper's 0.6.
+        k: ``(k1, k2, k3, k4)``; the paper's ``(0.5, 1, 30, 30)``.
+        tau: ``(tau2, tau3, tau4)`` (s); the paper's 0.1 each.
+        beta: adaptation gains ``(beta_1..beta_4)``; the paper's 0.5 each.
+        rho0: initial estimates ``rho_i(0)``; the paper's 0.
+        switching: ``"saturation"`` or ``"sign"``.
+        boundary_layer: ``(phi_1..phi_4)`` of the saturation (m, m/s, rad, rad/s).
+        x3_command_limit: bound on x̄3 (rad), or ``None``.
+
+    Example:
+        >>> from controllers import TSFADSC
+        >>> u, state = TSFADSC(dt=0.001).predict([0.38, 0.0, 0.0, 0.0, 0.2])
+    """
+
+    state_fields: ClassVar[tuple[str, ...]] = (
+        "initialised", "x2d", "x3d", "x4d", "rho1", "rho2", "rho3", "rho4",
+    )  # fmt: skip
+
+    def __init__(
+        self,
+        params: BallBeamParams | None = None,
+        dt: float = 0.001,
+        omega: float = OMEGA,
+        k: tuple[float, float, float, float] = (0.5, 1.0, 30.0, 30.0),
+        tau: tuple[float, float, float] = (0.1, 0.1, 0.1),
+        beta: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 0.5),
+        rho0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+        switching: str = "saturation",
+        boundary_layer: tuple[float, float, float, float] = (0.05, 0.05, 0.05, 0.5),
+        x3_command_limit: float | None = 0.08,
+    ) -> None:
+        super().__init__(params, dt)
+        self.omega = check_gains("omega", (omega,), 1)[0]
+        self.k = check_gains("k", k, 4)
+        self.tau = check_gains("tau", tau, 3)
+        self.beta = check_gains("beta", beta, 4, allow_zero=True)
+        self.rho0 = check_gains("rho0", rho0, 4, allow_zero=True)
+        if switching not in SWITCHING:
+            raise ValueError(f"unknown switching {switching!r}; valid values are {list(SWITCHING)}")
+        self.switching = switching
+        self.boundary_layer = check_gains("boundary_layer", boundary_layer, 4)
+        if x3_command_limit is not None:
+            x3_command_limit = check_gains("x3_command_limit", (x3_command_limit,), 1)[0]
+            if x3_command_limit > self.params.x3_stop:
+                raise ValueError(
+                    f"x3_command_limit must lie in (0, x3_stop = {self.params.x3_stop}] rad or be "
+                    f"None, got {x3_command_limit!r}"
+                )
+        self.x3_command_limit = x3_command_limit
+        self._decay = tuple(math.exp(-self.dt / t) for t in self.tau)
+
+    def initial_state(self, n_envs: int = 1) -> Any:
+        """See :meth:`Controller.initial_state`; the rho columns start at ``rho0``."""
+        state = super().initial_state(n_envs)
+        state[:, 4:8] = self.rho0
+        return state
+
+    def _sw(self, s: Any, i: int) -> Any:
+        if self.switching == "sign":
+            return xp.sign(s)
+        return xp.clip(s / self.boundary_layer[i], -1.0, 1.0)
+
+    def _law(
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any,
+        initialised: Any, x2d: Any, x3d: Any, x4d: Any,
+        rho1: Any, rho2: Any, rho3: Any, rho4: Any,
+    ) -> tuple[Any, ...]:  # fmt: skip
+        """See :meth:`Controller._law`."""
+        c = self.c
+        k1, k2, k3, k4 = self.k
+        (tau2, tau3, tau4), (e2, e3, e4) = self.tau, self._decay
+        b1, b2, b3, b4 = self.beta
+        s1 = x1 - y_d
+        x2d, x2d_dot, x2d_next = low_pass(
+            -k1 * s1 - rho1 * self._sw(s1, 0), x2d, initialised, tau2, e2
+        )
+        s2 = x2 - x2d
+        sum_a1, sum_a2 = ts_coefficients(x1, x3, x4, c, self.omega)
+        x3_bar = (-k2 * s2 - sum_a1 + x2d_dot - rho2 * self._sw(s2, 1)) / sum_a2
+        if self.x3_command_limit is not None:
+            x3_bar = xp.clip(x3_bar, -self.x3_command_limit, self.x3_command_limit)
+        x3d, x3d_dot, x3d_next = low_pass(x3_bar, x3d, initialised, tau3, e3)
+        s3 = x3 - x3d
+        x4_bar = -k3 * s3 + x3d_dot - rho3 * self._sw(s3, 2)
+        x4d, x4d_dot, x4d_next = low_pass(x4_bar, x4d, initialised, tau4, e4)
+        s4 = x4 - x4d
+        u = voltage_58(x1, x2, x3, x4, x4d_dot, -k4 * s4 - rho4 * self._sw(s4, 3), c)
+        dt = self.dt
+        return (
+            u, 1.0, x2d_next, x3d_next, x4d_next,
+            rho1 + dt * b1 * abs(s1), rho2 + dt * b2 * abs(s2),
+            rho3 + dt * b3 * abs(s3), rho4 + dt * b4 * abs(s4),
+        )  # fmt: skip
