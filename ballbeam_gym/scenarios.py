@@ -112,7 +112,7 @@ def validate_x0(x0: Any, params: BallBeamParams) -> tuple[float, float, float, f
         ("x3", -params.x3_stop, params.x3_stop, "rad (between the beam's stops)"),
         ("x4", -X4_MAX, X4_MAX, "rad/s"),
     )
-    for value, (name, lo, hi, unit) in zip(arr, bounds, strict=True):
+    for value, (name, lo, hi, unit) in zip(arr.tolist(), bounds, strict=True):
         if not (math.isfinite(value) and lo <= value <= hi):
             raise ValueError(f"x0 {name} = {value!r} is outside [{lo}, {hi}] {unit}")
     return tuple(float(v) for v in arr)  # type: ignore[return-value]
