@@ -11,8 +11,8 @@ from gymnasium.envs.registration import register, registry
 from .disturbances import Impulse, NoDisturbance, Pulse, RandomPulse, Step
 from .env import BallBeamEnv
 from .params import NOMINAL_BALL, SMALL_BALL, Ball, BallBeamParams
-from .reward import RewardWeights
 from .scenarios import CASES
+from .transition import RewardWeights
 
 __all__ = [
     "CASES",

@@ -17,10 +17,10 @@ import numba
 import numpy as np
 from numba.extending import overload, register_jitable
 
-from . import _xp, dynamics, fuzzy, integrator, reward
+from . import _xp, dynamics, fuzzy, integrator, transition
 from .params import Coefficients
 
-__all__ = ["integrate_rows", "integrate_scalar"]
+__all__ = ["integrate_scalar", "step_rows"]
 
 
 def _register() -> None:
@@ -46,7 +46,7 @@ def _register() -> None:
         return impl
 
     overload(_xp.sign)(sign_impl)
-    for module in (dynamics, fuzzy, integrator, reward):
+    for module in (dynamics, fuzzy, integrator, transition):
         for _, func in inspect.getmembers(module, inspect.isfunction):
             if func.__module__ == module.__name__:
                 register_jitable(func)
@@ -59,7 +59,7 @@ integrate_scalar = numba.njit(integrator.integrate)
 
 
 @numba.njit(parallel=True)
-def integrate_rows(
+def step_rows(
     model: int,
     x: np.ndarray,
     u: np.ndarray,
@@ -72,11 +72,24 @@ def integrate_rows(
     omega: float,
     h: float,
     x3_stop: float,
+    target: np.ndarray,
+    horizon_ticks: int,
+    l: float,  # noqa: E741
+    u_max: float,
+    w: tuple[float, float, float, float],
+    low: np.ndarray,
+    high: np.ndarray,
+    obs: np.ndarray,
+    rewards: np.ndarray,
+    flags: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    """Advance every row of ``x`` (shape ``(4, n)``) in place over one control period.
+    """One control period of every row, in place: the vector env's step on Numba.
 
-    Row ``i`` runs :func:`~ballbeam_gym.integrator.integrate` with ``u[i]``, ``tick[i]``, the
-    disturbance triple ``(start[i], end[i], force[i])`` and the i-th entry of every field of ``c``.
+    Row i runs :func:`~ballbeam_gym.integrator.integrate` on ``x[:, i]`` (shape ``(4, n)``) with
+    ``u[i]``, ``tick[i]``, the disturbance ``(start[i], end[i], force[i])`` and the i-th entry of
+    every field of ``c``, advances ``tick[i]``, then writes the row's observation, reward and flags
+    (``terminated, truncated, on_stop``) by :func:`~ballbeam_gym.transition.step_outcome` and
+    :func:`~ballbeam_gym.transition.observation`.
     """
     for i in numba.prange(x.shape[1]):
         ci = Coefficients(
@@ -91,3 +104,14 @@ def integrate_rows(
         x[1, i] = x2
         x[2, i] = x3
         x[3, i] = x4
+        tick[i] += n_ticks
+        r, terminated, truncated, on_stop = transition.step_outcome(
+            x1, x3, target[i], u[i], tick[i], horizon_ticks, l, x3_stop, u_max, w
+        )
+        rewards[i] = r
+        flags[0, i] = terminated
+        flags[1, i] = truncated
+        flags[2, i] = on_stop
+        o = transition.observation(x1, x2, x3, x4, target[i], low, high)
+        for k in range(5):
+            obs[i, k] = o[k]

@@ -12,9 +12,9 @@ from gymnasium import spaces
 
 from .fuzzy import OMEGA
 from .integrator import DT_INTERNAL, Uncertainty, integrate, model_code
-from .params import BallBeamParams
-from .reward import RewardWeights, reward
+from .params import BallBeamParams, ball_coefficients
 from .scenarios import X2_MAX, X4_MAX, Scenario, ScenarioConfig
+from .transition import RewardWeights, observation, step_outcome
 
 __all__ = ["BallBeamEnv", "observation_bounds", "resolve_backend"]
 
@@ -202,6 +202,7 @@ class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.uncertainty = uncertainty
         self.reward_weights = RewardWeights() if reward_weights is None else reward_weights
+        self._w = self.reward_weights.as_tuple()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"unknown render_mode {render_mode!r}; valid modes are {self.metadata['render_modes']}"
@@ -232,8 +233,8 @@ class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-u_max, u_max, shape=(1,), dtype=np.float32)
         low, high = observation_bounds(self.params)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._obs_low = [float(v) for v in low]
-        self._obs_high = [float(v) for v in high]
+        self._obs_low = tuple(float(v) for v in low)
+        self._obs_high = tuple(float(v) for v in high)
 
         self.scenario: Scenario | None = None
         self._x: tuple[float, float, float, float] | None = None
@@ -293,12 +294,10 @@ class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
         self._x = (x1, x2, x3, x4)
         self._tick += self.frame_skip
         params = self.params
-        off_beam = not (0.0 <= x1 <= params.l)
-        on_stop = abs(x3) >= params.x3_stop
-        truncated = not off_beam and self._tick >= self._horizon_ticks
-        r = reward(
-            x1, self.scenario.target, u, on_stop, off_beam, params.u_max, self.reward_weights
-        )
+        r, off_beam, truncated, on_stop = step_outcome(
+            x1, x3, self.scenario.target, u, self._tick, self._horizon_ticks, params.l,
+            params.x3_stop, params.u_max, self._w,
+        )  # fmt: skip
         info = {
             "t": self._tick * DT_INTERNAL,
             "voltage": u,
@@ -362,7 +361,7 @@ class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
     # --- helpers ----------------------------------------------------------------------------------
     def _start(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self._c = self.params.with_ball(scenario.ball).coefficients()
+        self._c = ball_coefficients(self.params, scenario.ball)
         self._disturbance = scenario.disturbance.ticks()
         self._x = scenario.x0
         self._tick = 0
@@ -395,16 +394,8 @@ class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _observation(self) -> np.ndarray:
         assert self._x is not None and self.scenario is not None
-        lo, hi = self._obs_low, self._obs_high
-        x1, x2, x3, x4 = self._x
         return np.array(
-            (
-                lo[0] if x1 < lo[0] else (hi[0] if x1 > hi[0] else x1),
-                lo[1] if x2 < lo[1] else (hi[1] if x2 > hi[1] else x2),
-                x3,
-                lo[3] if x4 < lo[3] else (hi[3] if x4 > hi[3] else x4),
-                self.scenario.target,
-            ),
+            observation(*self._x, self.scenario.target, self._obs_low, self._obs_high),
             dtype=np.float32,
         )
 

@@ -36,6 +36,7 @@ off either stop with a margin of 1.6x.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -47,6 +48,7 @@ __all__ = [
     "Ball",
     "BallBeamParams",
     "Coefficients",
+    "ball_coefficients",
     "resolve_ball",
 ]
 
@@ -277,3 +279,17 @@ class BallBeamParams:
             l_over_d=self.l / self.d,
             inv_m_eff=1.0 / self.effective_ball_mass,
         )
+
+
+@functools.lru_cache(maxsize=4096)
+def ball_coefficients(params: BallBeamParams, ball: Ball) -> Coefficients:
+    """The coefficients of ``params`` with ``ball`` on the beam (cached: envs call it per reset).
+
+    Args:
+        params: the rig.
+        ball: the ball.
+
+    Returns:
+        ``params.with_ball(ball).coefficients()``.
+    """
+    return params.with_ball(ball).coefficients()

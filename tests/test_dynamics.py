@@ -1,3 +1,4 @@
+import itertools
 import math
 
 import numpy as np
@@ -45,12 +46,17 @@ def test_nominal_against_the_printed_form_of_7():
     for _ in range(200):
         x1, x2, x3, x4, u = rng.uniform([0, -1, -STOP, -3, -12], [P.l, 1, STOP, 3, 12])
         s = P.l / P.d * math.sin(x3)
-        printed = P.B(x1) * math.cos(x3) * (
-            P.C * math.cos(math.asin(s)) * u
-            - P.D / math.sqrt(1 - s * s) * x4 * math.cos(x3) * math.cos(math.asin(s))
-            - P.E
-            - P.F * x1
-        ) - P.B(x1) * P.G * x1 * x2 * x4
+        printed = (
+            P.B(x1)
+            * math.cos(x3)
+            * (
+                P.C * math.cos(math.asin(s)) * u
+                - P.D / math.sqrt(1 - s * s) * x4 * math.cos(x3) * math.cos(math.asin(s))
+                - P.E
+                - P.F * x1
+            )
+            - P.B(x1) * P.G * x1 * x2 * x4
+        )
         assert dynamics.beam_acceleration_nominal(x1, x2, x3, x4, u, C) == pytest.approx(
             printed, rel=1e-10, abs=1e-10
         )
@@ -116,7 +122,7 @@ def _trajectory(h, seconds=1.0, u=2.6):
 def test_rk4_global_error_falls_16x_when_the_step_halves():
     reference = _trajectory(1e-3 / 64)
     errors = [np.abs(_trajectory(h) - reference).max() for h in (4e-3, 2e-3, 1e-3)]
-    for coarse, fine in zip(errors, errors[1:], strict=False):
+    for coarse, fine in itertools.pairwise(errors):
         assert 12.0 < coarse / fine < 20.0
 
 

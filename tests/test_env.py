@@ -66,7 +66,9 @@ def _rollout(env, seed, steps=300, options=None):
 
 
 def test_seeded_runs_are_identical():
-    kwargs = dict(randomize_ball=True, disturbance=RandomPulse(start_range=(0.0, 0.1), probability=1.0))
+    kwargs = dict(
+        randomize_ball=True, disturbance=RandomPulse(start_range=(0.0, 0.1), probability=1.0)
+    )
     a, info_a = _rollout(make(**kwargs), seed=7)
     b, info_b = _rollout(make(**kwargs), seed=7)
     c, info_c = _rollout(make(**kwargs), seed=8)
@@ -89,7 +91,9 @@ def test_python_and_numba_backends_give_identical_trajectories():
 def test_case_initial_state_and_ball(case):
     env = make(case=case)
     obs, info = env.reset(seed=0)
-    x0 = {1: [0.38, 0, 0, 0], 2: [0.38, 0, -0.0873, 0], 3: [0.38, 0, 0, 0], 4: [0.38, 0, 0, 0]}[case]
+    x0 = {1: [0.38, 0, 0, 0], 2: [0.38, 0, -0.0873, 0], 3: [0.38, 0, 0, 0], 4: [0.38, 0, 0, 0]}[
+        case
+    ]
     assert_array_equal(env.unwrapped.state, x0)
     ball = NOMINAL_BALL if case in (1, 2) else SMALL_BALL
     assert info["ball"] == ball.as_dict() and info["case"] == case and info["target"] == 0.2
@@ -260,7 +264,10 @@ def test_random_starts_lie_in_the_documented_ranges():
 def test_ball_randomisation_covers_both_paper_balls():
     env = make(randomize_ball=True)
     masses, radii = zip(
-        *((i["ball"]["mass"], i["ball"]["radius"]) for i in (env.reset(seed=s)[1] for s in range(300))),
+        *(
+            (i["ball"]["mass"], i["ball"]["radius"])
+            for i in (env.reset(seed=s)[1] for s in range(300))
+        ),
         strict=True,
     )
     assert min(masses) < SMALL_BALL.mass and max(masses) > NOMINAL_BALL.mass
@@ -309,8 +316,9 @@ def test_render_rgb_array():
     frame = env.render()
     assert frame.shape == (400, 600, 3) and frame.dtype == np.uint8
     assert (frame != 255).any()  # something was drawn
-    env.step([5.0])
-    assert not np.array_equal(frame, env.render()) or True
+    for _ in range(300):
+        env.step([5.0])
+    assert not np.array_equal(frame, env.render())  # the ball and beam moved
     env.close()
 
 

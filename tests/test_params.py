@@ -76,5 +76,5 @@ def test_resolve_ball_forms_and_errors():
         resolve_ball("large")
     with pytest.raises(ValueError, match="needs the keys 'mass' and 'radius'"):
         resolve_ball({"mass": 0.03})
-    with pytest.raises(ValueError, match="Ball.mass must be a finite number > 0"):
+    with pytest.raises(ValueError, match=r"Ball\.mass must be a finite number > 0"):
         resolve_ball({"mass": -0.03, "radius": 0.01})
