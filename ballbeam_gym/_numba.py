@@ -20,7 +20,7 @@ from numba.extending import overload, register_jitable
 from . import _xp, dynamics, fuzzy, integrator, transition
 from .params import Coefficients
 
-__all__ = ["integrate_scalar", "step_rows"]
+__all__ = ["PARALLEL_MIN_ROWS", "integrate_scalar", "step_rows"]
 
 
 def _register() -> None:
@@ -58,8 +58,7 @@ _register()
 integrate_scalar = numba.njit(integrator.integrate)
 
 
-@numba.njit(parallel=True)
-def step_rows(
+def _step_rows(
     model: int,
     x: np.ndarray,
     u: np.ndarray,
@@ -115,3 +114,17 @@ def step_rows(
         o = transition.observation(x1, x2, x3, x4, target[i], low, high)
         for k in range(5):
             obs[i, k] = o[k]
+
+
+#: The vector env's step on one thread; small batches, where waking threads costs more than it saves.
+step_rows_serial = numba.njit(_step_rows)
+#: The vector env's step with the rows spread over the CPU's cores (Numba's ``prange``).
+step_rows_parallel = numba.njit(parallel=True)(_step_rows)
+#: Batches of at least this many rows use :data:`step_rows_parallel`.
+PARALLEL_MIN_ROWS = 512
+
+
+def step_rows(*args: Any) -> None:
+    """:func:`_step_rows` on one thread or on all cores, by the number of rows."""
+    kernel = step_rows_parallel if args[1].shape[1] >= PARALLEL_MIN_ROWS else step_rows_serial
+    kernel(*args)

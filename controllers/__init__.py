@@ -1,7 +1,9 @@
 """Classical controllers of the ball-and-beam as Stable-Baselines3-style policies."""
 
-from .base import Controller
+from .base import Controller, Policy
 from .dsc import DSC, InfeasibleArcsineError
+from .lqr import LQR
+from .smc import SMC
 from .tsfadsc import TSFADSC
 
-__all__ = ["DSC", "TSFADSC", "Controller", "InfeasibleArcsineError"]
+__all__ = ["DSC", "LQR", "SMC", "TSFADSC", "Controller", "InfeasibleArcsineError", "Policy"]

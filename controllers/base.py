@@ -24,35 +24,44 @@ import numpy as np
 
 from ballbeam_gym.params import BallBeamParams, Coefficients
 
-__all__ = ["Controller"]
+__all__ = ["Controller", "Policy", "check_dt"]
 
 _OBS_SIZE = 5
 
 
-class Controller(ABC):
-    """Base class of the classical controllers.
+def _all_finite(a: np.ndarray) -> bool:
+    """Whether every entry is finite (a finite sum settles it in one pass for small arrays)."""
+    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
+
+
+def check_dt(dt: float) -> float:
+    """Validate a control period.
 
     Args:
-        params: the plant parameters the controller designs with (default: Table I's nominal
-            values). The plant's own parameters live in the env; passing different ones here is
-            how model mismatch is studied.
-        dt: control period (s), the env's ``dt``.
+        dt: the period (s).
+
+    Returns:
+        It as a float.
+
+    Raises:
+        ValueError: unless it is finite and > 0.
+    """
+    if isinstance(dt, bool) or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt must be a finite control period > 0 s, got {dt!r}")
+    return float(dt)
+
+
+class Policy(ABC):
+    """The contract: ``predict`` with per-episode state in rows; see the module docstring.
+
+    Subclasses set :attr:`state_fields` and :attr:`u_max` and implement :meth:`_act`.
     """
 
     #: Names of the columns of the per-episode state; the first is always ``"initialised"``.
     state_fields: ClassVar[tuple[str, ...]] = ("initialised",)
+    #: Supply limit (V): actions are clipped to ``[-u_max, u_max]``.
+    u_max: float
 
-    def __init__(self, params: BallBeamParams | None = None, dt: float = 0.001) -> None:
-        self.params = BallBeamParams() if params is None else params
-        if not isinstance(self.params, BallBeamParams):
-            raise ValueError(f"params must be a BallBeamParams, got {type(self.params).__name__}")
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be a finite control period > 0 s, got {dt!r}")
-        self.dt = float(dt)
-        self.u_max = self.params.u_max
-        self.c: Coefficients = self.params.coefficients()
-
-    # --- the contract -----------------------------------------------------------------------------
     def initial_state(self, n_envs: int = 1) -> np.ndarray:
         """A fresh state for ``n_envs`` envs: every row uninitialised.
 
@@ -89,13 +98,14 @@ class Controller(ABC):
                 state or ``episode_start`` that does not match it.
         """
         obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        if obs.ndim not in (1, 2) or obs.shape[-1] != _OBS_SIZE:
+        if obs.shape == (_OBS_SIZE,):
+            return self._predict_one(obs, state, episode_start)
+        if obs.ndim != 2 or obs.shape[-1] != _OBS_SIZE:
             raise ValueError(
                 f"observation must have shape ({_OBS_SIZE},) or (n_envs, {_OBS_SIZE}) "
                 f"[x1, x2, x3, x4, y_d], got shape {obs.shape}"
             )
-        if not np.isfinite(obs).all():
+        if not _all_finite(obs):
             raise ValueError(f"observation must be finite, got {obs!r}")
         obs = obs.reshape(-1, _OBS_SIZE)
         n = obs.shape[0]
@@ -116,22 +126,58 @@ class Controller(ABC):
                     f"episode_start must have {n} entries, one per observation, got shape "
                     f"{np.shape(episode_start)}"
                 )
-            rows[starts] = 0.0
-        if n == 1:
-            out = self._law(*obs[0].tolist(), *rows[0].tolist())
-            u = np.array([out[0]], dtype=np.float64)
-            new_state = np.array([out[1:]], dtype=np.float64)
-        else:
-            out = self._law(*obs.T, *rows.T)
-            u = np.asarray(out[0], dtype=np.float64)
-            new_state = np.stack(np.broadcast_arrays(*out[1:]), axis=1)
-        if not (np.isfinite(u).all() and np.isfinite(new_state).all()):
+            if starts.any():
+                rows[starts] = self.initial_state(1)[0]
+        u, new_state = self._act(obs, rows)
+        if not (_all_finite(u) and _all_finite(new_state)):
             raise FloatingPointError(
                 f"{type(self).__name__} produced a non-finite output for observation {obs!r}; "
                 "this is a bug, please report it"
             )
-        actions = np.clip(u, -self.u_max, self.u_max).astype(np.float32)
-        return (actions if single else actions.reshape(n, 1)), new_state
+        actions = np.minimum(np.maximum(u, -self.u_max), self.u_max).astype(np.float32)
+        return actions.reshape(n, 1), new_state
+
+    def _predict_one(
+        self, obs: np.ndarray, state: Any, episode_start: Any
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict` for one observation, on Python floats (the same checks, less overhead)."""
+        values = obs.tolist()
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"observation must be finite, got {obs!r}")
+        width = len(self.state_fields)
+        if state is None:
+            row = self.initial_state(1)[0].tolist()
+        else:
+            rows = np.asarray(state, dtype=np.float64)
+            if rows.shape != (1, width):
+                raise ValueError(
+                    f"state must have shape (1, {width}) for 1 observation(s) "
+                    f"(columns {self.state_fields}), got shape {rows.shape}"
+                )
+            row = rows[0].tolist()
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.shape != (1,):
+                raise ValueError(
+                    f"episode_start must have 1 entries, one per observation, got shape "
+                    f"{np.shape(episode_start)}"
+                )
+            if starts[0]:
+                row = self.initial_state(1)[0].tolist()
+        u, new_row = self._act_one(values, row)
+        if not (math.isfinite(u) and all(map(math.isfinite, new_row))):
+            raise FloatingPointError(
+                f"{type(self).__name__} produced a non-finite output for observation {obs!r}; "
+                "this is a bug, please report it"
+            )
+        u_max = self.u_max
+        u = -u_max if u < -u_max else (u_max if u > u_max else u)
+        return np.array([u], dtype=np.float32), np.array([new_row], dtype=np.float64)
+
+    def _act_one(self, obs: list[float], row: list[float]) -> tuple[float, list[float]]:
+        """:meth:`_act` for one observation; override where floats are faster than arrays."""
+        u, new_rows = self._act(np.array([obs]), np.array([row]))
+        return float(u[0]), new_rows[0].tolist()
 
     def state_dict(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """The columns of a state by name.
@@ -145,7 +191,49 @@ class Controller(ABC):
         rows = np.atleast_2d(state)
         return {name: rows[:, i] for i, name in enumerate(self.state_fields)}
 
-    # --- what a controller implements --------------------------------------------------------------
+    @abstractmethod
+    def _act(self, obs: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Volts and new state for validated observations.
+
+        Args:
+            obs: ``(n, 5)`` float64 observations.
+            rows: ``(n, len(state_fields))`` state, fresh rows zeroed.
+
+        Returns:
+            ``(u, new_rows)``: ``(n,)`` volts before clipping and the new ``(n, k)`` state.
+        """
+
+
+class Controller(Policy):
+    """Base class of the classical controllers: a control law on floats or arrays.
+
+    Args:
+        params: the plant parameters the controller designs with (default: Table I's nominal
+            values). The plant's own parameters live in the env; passing different ones here is
+            how model mismatch is studied.
+        dt: control period (s), the env's ``dt``.
+    """
+
+    def __init__(self, params: BallBeamParams | None = None, dt: float = 0.001) -> None:
+        self.params = BallBeamParams() if params is None else params
+        if not isinstance(self.params, BallBeamParams):
+            raise ValueError(f"params must be a BallBeamParams, got {type(self.params).__name__}")
+        self.dt = check_dt(dt)
+        self.u_max = self.params.u_max
+        self.c: Coefficients = self.params.coefficients()
+
+    def _act_one(self, obs: list[float], row: list[float]) -> tuple[float, list[float]]:
+        """One observation runs :meth:`_law` on Python floats."""
+        out = self._law(*obs, *row)
+        return float(out[0]), [float(v) for v in out[1:]]
+
+    def _act(self, obs: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A batch runs :meth:`_law` on arrays."""
+        n = obs.shape[0]
+        out = self._law(*obs.T, *rows.T)
+        columns = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in out[1:]]
+        return np.broadcast_to(np.asarray(out[0], dtype=np.float64), (n,)), np.stack(columns, axis=1)
+
     @abstractmethod
     def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, *state: Any) -> tuple[Any, ...]:
         """One control step on floats or arrays.

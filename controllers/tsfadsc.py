@@ -35,8 +35,10 @@ class TSFADSC(Controller):
 
     * ``switching="saturation"``: ``sw(S_i) = sat(S_i / phi_i)`` with the boundary layers
       ``boundary_layer = (phi_1..phi_4)``. ``switching="sign"`` is the paper's ``sign(S_i)``.
-    * ``x3_command_limit``: x̄3 is clipped so the filtered beam-angle command stays inside the
-      beam's stops. ``None`` removes the limit (the paper has none).
+    * ``x3_command_limit``: x̄3 is clipped to the beam's stops (``"stops"``: the design
+      parameters' ``x3_stop``), so the filtered beam-angle command is always one the beam can
+      follow. ``None`` removes the limit (the paper has none). With the saturation it changes
+      nothing in cases 1-4; the literal sign law asks for angles beyond the stops within 2 s.
 
     Args:
         params: the parameters the controller designs with (default: Table I).
@@ -48,7 +50,7 @@ class TSFADSC(Controller):
         rho0: initial estimates ``rho_i(0)``; the paper's 0.
         switching: ``"saturation"`` or ``"sign"``.
         boundary_layer: ``(phi_1..phi_4)`` of the saturation (m, m/s, rad, rad/s).
-        x3_command_limit: bound on x̄3 (rad), or ``None``.
+        x3_command_limit: bound on x̄3 (rad) in ``(0, x3_stop]``, ``"stops"`` or ``None``.
 
     Example:
         >>> from controllers import TSFADSC
@@ -70,7 +72,7 @@ class TSFADSC(Controller):
         rho0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
         switching: str = "saturation",
         boundary_layer: tuple[float, float, float, float] = (0.05, 0.05, 0.05, 0.5),
-        x3_command_limit: float | None = 0.08,
+        x3_command_limit: float | str | None = "stops",
     ) -> None:
         super().__init__(params, dt)
         self.omega = check_gains("omega", (omega,), 1)[0]
@@ -82,6 +84,8 @@ class TSFADSC(Controller):
             raise ValueError(f"unknown switching {switching!r}; valid values are {list(SWITCHING)}")
         self.switching = switching
         self.boundary_layer = check_gains("boundary_layer", boundary_layer, 4)
+        if x3_command_limit == "stops":
+            x3_command_limit = self.params.x3_stop
         if x3_command_limit is not None:
             x3_command_limit = check_gains("x3_command_limit", (x3_command_limit,), 1)[0]
             if x3_command_limit > self.params.x3_stop:

@@ -1,0 +1,190 @@
+"""Learned policies in the controllers' contract: NumPy inference of an exported SB3 actor.
+
+A shipped agent is two small files: ``<name>.npz`` with the actor network's weights (loaded with
+``allow_pickle=False``, so loading runs no code) and ``<name>.json`` with what the weights mean
+(layers, output squashing, control period, supply) and how they were made (command, training time,
+evaluation). :class:`LearnedPolicy` runs the network in NumPy on the features of
+:mod:`agents.features` and returns volts, so neither torch nor Stable-Baselines3 is needed to use a
+shipped agent.
+
+An agent trained at a control period coarser than the env's holds its action (zero-order hold) for
+``round(agent_dt / env_dt)`` calls; the position in the hold and the held voltage are its state.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from controllers.base import Policy, check_dt
+
+from .features import features, volts
+
+__all__ = ["LearnedPolicy", "PolicyFileError"]
+
+_ACTIVATIONS = {
+    "relu": lambda x: np.maximum(x, 0.0),
+    "tanh": np.tanh,
+    "identity": lambda x: x,
+}
+_OUTPUTS = ("tanh", "clip")
+FORMAT_VERSION = 1
+
+
+class PolicyFileError(ValueError):
+    """A policy file is missing, unreadable or inconsistent."""
+
+
+class LearnedPolicy(Policy):
+    """A multilayer perceptron mapping features to a normalised voltage.
+
+    Args:
+        weights: ``[(W, b), ...]`` per layer, ``W`` of shape ``(out, in)``.
+        activation: hidden activation, ``"relu"`` or ``"tanh"``.
+        output: ``"tanh"`` (SAC, TD3: squashed) or ``"clip"`` (PPO: clipped to [-1, 1]).
+        agent_dt: the control period the agent was trained at (s).
+        u_max: the supply limit it was trained with (V).
+        dt: the control period of the env it runs on (s); must divide ``agent_dt``.
+        metadata: what the agent's JSON file says (training command, evaluation, ...).
+    """
+
+    state_fields: ClassVar[tuple[str, ...]] = ("initialised", "hold_count", "held_voltage")
+
+    def __init__(
+        self,
+        weights: list[tuple[np.ndarray, np.ndarray]],
+        activation: str,
+        output: str,
+        agent_dt: float,
+        u_max: float,
+        dt: float = 0.001,
+        metadata: dict[str, Any] | None = None,
+    ) -> None:
+        if activation not in _ACTIVATIONS:
+            raise ValueError(f"unknown activation {activation!r}; valid are {sorted(_ACTIVATIONS)}")
+        if output not in _OUTPUTS:
+            raise ValueError(f"unknown output {output!r}; valid are {list(_OUTPUTS)}")
+        self.weights = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in weights]
+        width = 5
+        for i, (w, b) in enumerate(self.weights):
+            if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],):
+                raise ValueError(f"layer {i}: weights {w.shape} and bias {b.shape} do not chain")
+            width = w.shape[0]
+        if width != 1:
+            raise ValueError(f"the last layer must have 1 output (the voltage), got {width}")
+        self.activation = activation
+        self.output = output
+        self.agent_dt = check_dt(agent_dt)
+        self.dt = check_dt(dt)
+        ratio = self.agent_dt / self.dt
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(
+                f"the env's dt = {self.dt} s must divide the agent's control period "
+                f"{self.agent_dt} s"
+            )
+        self.hold = round(ratio)
+        if not (math.isfinite(u_max) and u_max > 0.0):
+            raise ValueError(f"u_max must be > 0 V, got {u_max!r}")
+        self.u_max = float(u_max)
+        self.metadata = dict(metadata or {})
+
+    def network(self, obs: np.ndarray) -> np.ndarray:
+        """The network's normalised action for observations ``(n, 5)``, in [-1, 1]."""
+        h = features(obs).astype(np.float64)
+        act = _ACTIVATIONS[self.activation]
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(self.weights):
+            h = h @ w.T + b
+            if i < last:
+                h = act(h)
+        return np.tanh(h[:, 0]) if self.output == "tanh" else np.clip(h[:, 0], -1.0, 1.0)
+
+    def _act(self, obs: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        fresh = (rows[:, 0] < 0.5) | (rows[:, 1] <= 0.0)
+        u = rows[:, 2].copy()
+        if fresh.any():
+            u[fresh] = volts(self.network(obs[fresh]), self.u_max)
+        count = np.where(fresh, self.hold, rows[:, 1]) - 1.0
+        return u, np.stack([np.ones(len(u)), count, u], axis=1)
+
+    # --- files ------------------------------------------------------------------------------------
+    def save(self, path: str | Path) -> tuple[Path, Path]:
+        """Write ``<path>.npz`` (weights) and ``<path>.json`` (meaning and provenance).
+
+        Args:
+            path: file stem.
+
+        Returns:
+            The two paths.
+        """
+        stem = Path(path)
+        stem.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {}
+        for i, (w, b) in enumerate(self.weights):
+            arrays[f"W{i}"] = w.astype(np.float32)
+            arrays[f"b{i}"] = b.astype(np.float32)
+        npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
+        np.savez_compressed(npz, **arrays)
+        info = {
+            "format": FORMAT_VERSION,
+            "layers": len(self.weights),
+            "activation": self.activation,
+            "output": self.output,
+            "agent_dt": self.agent_dt,
+            "u_max": self.u_max,
+            **{k: v for k, v in self.metadata.items() if k not in ("format", "layers")},
+        }
+        meta.write_text(json.dumps(info, indent=2) + "\n")
+        return npz, meta
+
+    @classmethod
+    def from_files(cls, path: str | Path, dt: float = 0.001, hint: str = "") -> LearnedPolicy:
+        """Load ``<path>.npz`` and ``<path>.json``.
+
+        Args:
+            path: file stem.
+            dt: the env's control period (s).
+            hint: how to recreate the files, for the error message.
+
+        Returns:
+            The policy.
+
+        Raises:
+            PolicyFileError: naming the file and the hint when a file is missing or corrupt.
+        """
+        stem = Path(path)
+        npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
+        for f in (npz, meta):
+            if not f.is_file():
+                raise PolicyFileError(f"policy file {f} is missing. {hint}".strip())
+        try:
+            info = json.loads(meta.read_text())
+            if info.get("format") != FORMAT_VERSION:
+                raise ValueError(f"format {info.get('format')!r}, expected {FORMAT_VERSION}")
+            with np.load(npz, allow_pickle=False) as data:
+                weights = [
+                    (np.array(data[f"W{i}"]), np.array(data[f"b{i}"])) for i in range(int(info["layers"]))
+                ]
+            return cls(
+                weights,
+                activation=info["activation"],
+                output=info["output"],
+                agent_dt=float(info["agent_dt"]),
+                u_max=float(info["u_max"]),
+                dt=dt,
+                metadata=info,
+            )
+        except PolicyFileError:
+            raise
+        except Exception as err:  # noqa: BLE001 - any failure to parse is a corrupt file
+            raise PolicyFileError(f"policy files {npz} / {meta} are corrupt ({err}). {hint}".strip()) from err
+
+    def __repr__(self) -> str:
+        return (
+            f"LearnedPolicy({self.metadata.get('algo', '?')}, agent_dt={self.agent_dt}, dt={self.dt}, "
+            f"hidden={[w.shape[0] for w, _ in self.weights[:-1]]})"
+        )

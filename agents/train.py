@@ -1,0 +1,247 @@
+"""Train a Stable-Baselines3 agent on ``BallBeam-v0`` and export it as a shippable policy.
+
+    python -m agents.train --algo sac --timesteps 200000 --seed 0 --out runs/sac
+
+Hyperparameters come from ``agents/hyperparams/<algo>.yml`` (the RL Zoo's layout) or ``--hyperparams``.
+Training runs ``n_envs`` envs at once on :class:`~ballbeam_gym.sb3.SB3VecEnv` (the batched vector
+env) with the features and action scale of :mod:`agents.features`, randomised starts, setpoints,
+balls and disturbance pulses (the ``env_kwargs`` of the file). An ``EvalCallback`` scores the
+deterministic policy on the paper's cases 1-4 and keeps the best model. The run directory gets the
+SB3 model (``final_model.zip``, ``best_model.zip``), the evaluation log, optional TensorBoard logs,
+and the exported best policy (``policy.npz`` / ``policy.json``) that :func:`agents.load` reads;
+``--ship NAME`` also copies it into the package as the shipped agent ``NAME``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from gymnasium import spaces
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
+
+from ballbeam_gym.integrator import DT_INTERNAL
+from ballbeam_gym.sb3 import SB3VecEnv
+
+from .export import export_sb3
+from .features import features, volts
+
+__all__ = ["ALGORITHMS", "FeatureVecEnv", "load_hyperparams", "main", "train"]
+
+ALGORITHMS = {"sac": SAC, "td3": TD3, "ppo": PPO}
+HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
+SHIPPED_DIR = Path(__file__).parent / "shipped"
+ENV_ID = "BallBeam-v0"
+_NOT_ALGO_KEYS = ("n_timesteps", "policy", "n_envs", "env_kwargs", "policy_kwargs", "eval_freq")
+
+
+class FeatureVecEnv(VecEnvWrapper):
+    """Observations to features, normalised actions in [-1, 1] to volts (:mod:`agents.features`).
+
+    Args:
+        venv: a VecEnv of ``BallBeam-v0``.
+    """
+
+    def __init__(self, venv: VecEnv) -> None:
+        self.u_max = float(venv.action_space.high[0])
+        super().__init__(
+            venv,
+            observation_space=spaces.Box(-10.0, 10.0, shape=(5,), dtype=np.float32),
+            action_space=spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32),
+        )
+
+    def reset(self) -> np.ndarray:
+        """Reset and return features."""
+        return features(self.venv.reset())
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Scale the actions to volts."""
+        self.venv.step_async(volts(actions, self.u_max))
+
+    def step_wait(self) -> Any:
+        """Features of the observations, and of the terminal ones in the infos."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for info in infos:
+            if "terminal_observation" in info:
+                info["terminal_observation"] = features(info["terminal_observation"])
+        return features(obs), rewards, dones, infos
+
+
+def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The hyperparameters of ``algo`` for ``BallBeam-v0``.
+
+    Args:
+        algo: ``"sac"``, ``"td3"`` or ``"ppo"``.
+        path: a YAML file in the RL Zoo's layout; default ``agents/hyperparams/<algo>.yml``.
+
+    Returns:
+        The block for ``BallBeam-v0``.
+
+    Raises:
+        ValueError: for an unknown algorithm or a file without that block.
+    """
+    if algo not in ALGORITHMS:
+        raise ValueError(f"unknown algo {algo!r}; valid are {sorted(ALGORITHMS)}")
+    file = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
+    data = yaml.safe_load(file.read_text())
+    if not isinstance(data, dict) or ENV_ID not in data:
+        raise ValueError(f"{file} has no {ENV_ID!r} block")
+    return dict(data[ENV_ID])
+
+
+def make_envs(
+    n_envs: int, env_kwargs: dict[str, Any], seed: int
+) -> tuple[VecEnv, VecEnv]:
+    """The training envs and the evaluation envs (cases 1-4, one per env, at the training period)."""
+    train_env = VecMonitor(FeatureVecEnv(SB3VecEnv.make(n_envs, **env_kwargs)))
+    train_env.seed(seed)
+    eval_kwargs = {"frame_skip": env_kwargs.get("frame_skip", 1), "case": [1, 2, 3, 4]}
+    if "params" in env_kwargs:
+        eval_kwargs["params"] = env_kwargs["params"]
+    eval_env = VecMonitor(FeatureVecEnv(SB3VecEnv.make(4, **eval_kwargs)))
+    eval_env.seed(seed + 10_000)
+    return train_env, eval_env
+
+
+def train(
+    algo: str,
+    timesteps: int | None,
+    seed: int,
+    out: str | Path,
+    *,
+    hyperparams: str | Path | None = None,
+    n_envs: int | None = None,
+    eval_freq: int | None = None,
+    tensorboard: bool = False,
+    progress_bar: bool = True,
+    verbose: int = 0,
+    command: str = "",
+) -> Path:
+    """Train, keep the best model, export it; see the module docstring.
+
+    Args:
+        algo: ``"sac"``, ``"td3"`` or ``"ppo"``.
+        timesteps: total env steps (default: the file's ``n_timesteps``).
+        seed: seed of the model, the training envs and the evaluation envs.
+        out: run directory.
+        hyperparams: YAML file (default: the shipped one).
+        n_envs: number of training envs (default: the file's).
+        eval_freq: env steps between evaluations (default: the file's, else ``timesteps // 20``).
+        tensorboard: write TensorBoard logs to ``out/tb``.
+        progress_bar: show SB3's progress bar.
+        verbose: SB3 verbosity.
+        command: the command line, recorded in the policy's metadata.
+
+    Returns:
+        The stem of the exported policy, ``out/policy``.
+    """
+    hp = load_hyperparams(algo, hyperparams)
+    total = int(timesteps if timesteps is not None else hp["n_timesteps"])
+    n = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
+    env_kwargs = dict(hp.get("env_kwargs", {}))
+    algo_kwargs = {k: v for k, v in hp.items() if k not in _NOT_ALGO_KEYS}
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    train_env, eval_env = make_envs(n, env_kwargs, seed)
+    freq = int(eval_freq if eval_freq is not None else hp.get("eval_freq", max(total // 20, 1)))
+    callback = EvalCallback(
+        eval_env,
+        n_eval_episodes=4,
+        eval_freq=max(freq // n, 1),
+        best_model_save_path=str(out),
+        log_path=str(out),
+        deterministic=True,
+        verbose=verbose,
+    )
+    model = ALGORITHMS[algo](
+        hp.get("policy", "MlpPolicy"),
+        train_env,
+        seed=seed,
+        device="cpu",
+        verbose=verbose,
+        tensorboard_log=str(out / "tb") if tensorboard else None,
+        policy_kwargs=hp.get("policy_kwargs"),
+        **algo_kwargs,
+    )
+    start = time.perf_counter()
+    model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar)
+    wall = time.perf_counter() - start
+    model.save(out / "final_model")
+    best = out / "best_model.zip"
+    chosen = ALGORITHMS[algo].load(best, device="cpu") if best.is_file() else model
+    agent_dt = env_kwargs.get("frame_skip", 1) * DT_INTERNAL
+    u_max = float(train_env.venv.u_max)
+    meta = {
+        "command": command,
+        "timesteps": total,
+        "seed": seed,
+        "n_envs": n,
+        "train_seconds": round(wall, 1),
+        "best_eval_mean_reward": float(callback.best_mean_reward),
+        "hyperparams": hp,
+    }
+    policy = export_sb3(chosen, agent_dt=agent_dt, u_max=u_max, metadata=meta)
+    stem = out / "policy"
+    policy.save(stem)
+    train_env.close()
+    eval_env.close()
+    return stem
+
+
+def ship(stem: str | Path, name: str) -> None:
+    """Copy an exported policy into the package as the shipped agent ``name``."""
+    SHIPPED_DIR.mkdir(exist_ok=True)
+    for suffix in (".npz", ".json"):
+        shutil.copyfile(Path(stem).with_suffix(suffix), (SHIPPED_DIR / name).with_suffix(suffix))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--algo", choices=sorted(ALGORITHMS), required=True)
+    parser.add_argument("--timesteps", type=int, default=None, help="default: the file's n_timesteps")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help="run directory (default: runs/<algo>)")
+    parser.add_argument("--hyperparams", default=None, help="YAML file (default: the shipped one)")
+    parser.add_argument("--n-envs", type=int, default=None)
+    parser.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations")
+    parser.add_argument("--tensorboard", action="store_true", help="log to <out>/tb")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--ship", metavar="NAME", default=None, help="install as shipped agent NAME")
+    parser.add_argument("-v", "--verbose", type=int, default=0)
+    args = parser.parse_args(argv)
+    out = args.out or f"runs/{args.algo}"
+    command = "python -m agents.train " + " ".join(argv if argv is not None else sys.argv[1:])
+    stem = train(
+        args.algo,
+        args.timesteps,
+        args.seed,
+        out,
+        hyperparams=args.hyperparams,
+        n_envs=args.n_envs,
+        eval_freq=args.eval_freq,
+        tensorboard=args.tensorboard,
+        progress_bar=not args.no_progress,
+        verbose=args.verbose,
+        command=command,
+    )
+    info = json.loads(stem.with_suffix(".json").read_text())
+    print(f"trained {args.algo} in {info['train_seconds']} s; best eval reward {info['best_eval_mean_reward']:.1f}")
+    print(f"exported {stem}.npz / .json")
+    if args.ship:
+        ship(stem, args.ship)
+        print(f"shipped as agents/shipped/{args.ship}.npz / .json")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

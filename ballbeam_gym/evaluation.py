@@ -1,0 +1,392 @@
+"""Running a policy on the plant and measuring what it did: rollouts and metrics.
+
+:func:`rollout` runs any object with Stable-Baselines3's ``predict`` (a controller, a shipped
+agent, an SB3 model fed raw observations) for one episode on ``BallBeam-v0`` and returns a
+:class:`Trajectory`; :func:`rollout_batch` runs many episodes at once on the vector env with one
+batched ``predict`` per step. :func:`metrics` turns a trajectory into the numbers of the
+reproduction report.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+
+__all__ = [
+    "PAPER_BAND_M",
+    "PredictPolicy",
+    "Trajectory",
+    "metrics",
+    "rollout",
+    "rollout_batch",
+    "settling_time",
+]
+
+#: The paper's cases start 0.18 m from y_d; 2 % of that is the band of its settling time.
+PAPER_BAND_M = 0.02 * 0.18
+
+
+class PredictPolicy(Protocol):
+    """Anything with Stable-Baselines3's ``predict``."""
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Actions for observations."""
+
+
+@dataclass
+class Trajectory:
+    """One episode, sampled at the env's control period.
+
+    Row k of every array is the time ``time[k]`` (s since reset); ``inputs[k]`` is the voltage
+    applied from ``time[k]`` to ``time[k + 1]`` (the last row repeats the last voltage).
+
+    Attributes:
+        time: (N,) s.
+        states: (N, 4) true states ``[x1 m, x2 m/s, x3 rad, x4 rad/s]``.
+        inputs: (N,) applied voltage (V).
+        observations: (N, 5) what the policy saw (differs from the states under a rig wrapper).
+        target: (N,) setpoint y_d (m).
+        beam_on_stop: (N,) whether the beam rests on a stop.
+        disturbance: (N,) external force on the ball (N).
+        diagnostics: per-step columns of the policy's state that it exposes by name (``f``,
+            ``f_infeasible`` for DSC, ``rho1..rho4`` for TSFADSC), each (N,).
+        terminated: whether the ball left the beam.
+        truncated: whether the time limit ended the episode.
+        info: the reset info (case, ball, target, disturbance) plus ``dt`` and ``mode``.
+        name: the policy's name.
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    inputs: np.ndarray
+    observations: np.ndarray
+    target: np.ndarray
+    beam_on_stop: np.ndarray
+    disturbance: np.ndarray
+    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+    terminated: bool = False
+    truncated: bool = False
+    info: dict[str, Any] = field(default_factory=dict)
+    name: str = ""
+
+    @property
+    def outputs(self) -> np.ndarray:
+        """The ball position x1 (m), the plant's output."""
+        return self.states[:, 0]
+
+    @property
+    def error(self) -> np.ndarray:
+        """``x1 - y_d`` (m)."""
+        return self.states[:, 0] - self.target
+
+    @property
+    def dt(self) -> float:
+        """Sampling period (s)."""
+        return float(
+            self.info.get("dt", self.time[1] - self.time[0] if len(self.time) > 1 else 0.0)
+        )
+
+
+def _policy_name(policy: Any) -> str:
+    return str(getattr(policy, "name", type(policy).__name__))
+
+
+def _diagnostics(policy: Any, state: Any) -> dict[str, np.ndarray] | None:
+    fields = getattr(policy, "state_fields", None)
+    if fields is None or not isinstance(state, np.ndarray) or state.ndim != 2:
+        return None
+    return {name: state[:, i] for i, name in enumerate(fields) if name != "initialised"}
+
+
+def rollout(
+    policy: PredictPolicy,
+    env: gym.Env | None = None,
+    *,
+    case: int | None = None,
+    seed: int = 0,
+    options: Mapping[str, Any] | None = None,
+    wrapper: Callable[[gym.Env], gym.Env] | None = None,
+    mode: str = "sim",
+    **env_kwargs: Any,
+) -> Trajectory:
+    """Run ``policy`` for one episode and record it.
+
+    Args:
+        policy: anything with ``predict``; its ``state`` is carried from step to step and it gets
+            ``episode_start=True`` on the first step.
+        env: an env to use (``BallBeam-v0``, possibly wrapped); default: a new one from
+            ``env_kwargs``.
+        case: the paper's case, as a reset option.
+        seed: reset seed.
+        options: further reset options.
+        wrapper: applied to a new env (e.g. :class:`~ballbeam_gym.wrappers.RigWrapper`).
+        mode: a label stored in ``info["mode"]`` (``"sim"`` or ``"rig"``).
+        **env_kwargs: arguments of ``gym.make("BallBeam-v0", ...)`` when ``env`` is None.
+
+    Returns:
+        The trajectory.
+    """
+    if env is None:
+        env = gym.make("BallBeam-v0", disable_env_checker=True, **env_kwargs)
+        if wrapper is not None:
+            env = wrapper(env)
+    base = env.unwrapped
+    opts = dict(options or {})
+    if case is not None:
+        opts["case"] = case
+    obs, info = env.reset(seed=seed, options=opts or None)
+    times, states, inputs, observations, targets, stops, forces = [], [], [], [], [], [], []
+    diag: dict[str, list[float]] = {}
+    state: Any = None
+    start = np.array([True])
+    disturbance = info["disturbance"]
+    terminated = truncated = False
+    u = 0.0
+
+    def record(o: np.ndarray, on_stop: bool) -> None:
+        times.append(base.t)
+        states.append(base.state)
+        observations.append(np.asarray(o, dtype=np.float64))
+        targets.append(base.target)
+        stops.append(on_stop)
+
+    record(obs, abs(base.state[2]) >= base.params.x3_stop)
+    while True:
+        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+        start = np.array([False])
+        forces.append(float(disturbance.force(base.t)))
+        d = _diagnostics(policy, state)
+        if d is not None:
+            for key, value in d.items():
+                diag.setdefault(key, []).append(float(value[0]))
+        obs, _, terminated, truncated, step_info = env.step(action)
+        u = float(step_info["voltage"])
+        inputs.append(u)
+        record(obs, bool(step_info["beam_on_stop"]))
+        if terminated or truncated:
+            break
+    inputs.append(u)
+    forces.append(float(disturbance.force(base.t)))
+    for values in diag.values():
+        values.append(values[-1])
+    return Trajectory(
+        time=np.array(times),
+        states=np.array(states),
+        inputs=np.array(inputs),
+        observations=np.array(observations),
+        target=np.array(targets),
+        beam_on_stop=np.array(stops, dtype=bool),
+        disturbance=np.array(forces),
+        diagnostics={k: np.array(v) for k, v in diag.items()},
+        terminated=bool(terminated),
+        truncated=bool(truncated),
+        info={**info, "dt": base.dt, "mode": mode},
+        name=_policy_name(policy),
+    )
+
+
+def rollout_batch(
+    policy: PredictPolicy,
+    n_episodes: int,
+    *,
+    options: Mapping[str, Any] | None = None,
+    seed: int = 0,
+    **env_kwargs: Any,
+) -> list[Trajectory]:
+    """Run ``n_episodes`` episodes at once on :class:`~ballbeam_gym.vector_env.BallBeamVectorEnv`.
+
+    The policy gets the whole batch in one ``predict`` per step. Each row is recorded until its
+    episode ends; rows that end early go on (the vector env resets them) until the last row ends,
+    and what they do then is not recorded. Row i equals :func:`rollout` with ``seed + i`` and the
+    i-th per-row options.
+
+    Args:
+        policy: anything with a batched ``predict``.
+        n_episodes: number of episodes (rows).
+        options: reset options, each one value or one per row (see the vector env).
+        seed: row i is reset with ``seed + i``.
+        **env_kwargs: arguments of the vector env.
+
+    Returns:
+        One trajectory per row.
+    """
+    from .vector_env import BallBeamVectorEnv
+
+    venv = BallBeamVectorEnv(n_episodes, **env_kwargs)
+    obs, _ = venv.reset(seed=seed, options=dict(options) if options else None)
+    scenarios = venv.scenarios
+    n = n_episodes
+    stop = venv.params.x3_stop
+    active = np.ones(n, dtype=bool)
+    length = np.zeros(n, dtype=np.int64)
+    terminated = np.zeros(n, dtype=bool)
+    truncated = np.zeros(n, dtype=bool)
+    times, states, observations, targets = (
+        [venv.t],
+        [venv.state],
+        [obs.astype(np.float64)],
+        [venv.target],
+    )
+    stops, inputs = [np.abs(venv.state[:, 2]) >= stop], []
+    diag: dict[str, list[np.ndarray]] = {}
+    state: Any = None
+    start = np.ones(n, dtype=bool)
+    while active.any():
+        actions, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+        for key, value in (_diagnostics(policy, state) or {}).items():
+            diag.setdefault(key, []).append(value.copy())
+        obs, _, term, trunc, step_infos = venv.step(actions)
+        start = term | trunc
+        inputs.append(step_infos["voltage"])
+        times.append(venv.t)
+        states.append(venv.state)
+        observations.append(obs.astype(np.float64))
+        targets.append(venv.target)
+        stops.append(step_infos["beam_on_stop"])
+        length[active] += 1
+        terminated |= active & term
+        truncated |= active & trunc
+        active &= ~(term | trunc)
+    stacked = {
+        "time": np.stack(times), "states": np.stack(states), "observations": np.stack(observations),
+        "target": np.stack(targets), "stop": np.stack(stops), "inputs": np.stack(inputs),
+    }  # fmt: skip
+    diag_arrays = {key: np.stack(values) for key, values in diag.items()}
+    out = []
+    for i in range(n):
+        end = length[i] + 1
+        s = scenarios[i]
+        assert s is not None
+        time = stacked["time"][:end, i]
+        u = stacked["inputs"][: end - 1, i]
+        info = {"case": s.case, "ball": s.ball.as_dict(), "target": s.target,
+                "disturbance": s.disturbance, "dt": venv.dt, "mode": "sim"}  # fmt: skip
+        out.append(
+            Trajectory(
+                time=time,
+                states=stacked["states"][:end, i],
+                inputs=np.append(u, u[-1]),
+                observations=stacked["observations"][:end, i],
+                target=stacked["target"][:end, i],
+                beam_on_stop=stacked["stop"][:end, i],
+                disturbance=np.asarray(s.disturbance.force(time), dtype=np.float64),
+                diagnostics={
+                    k: np.append(v[: end - 1, i], v[end - 2, i]) for k, v in diag_arrays.items()
+                },
+                terminated=bool(terminated[i]),
+                truncated=bool(truncated[i]),
+                info=info,
+                name=_policy_name(policy),
+            )
+        )
+    return out
+
+
+def settling_time(time: np.ndarray, error: np.ndarray, band: float) -> float:
+    """The last time the error is outside ``+-band`` (s), or ``inf`` if it ends outside.
+
+    Args:
+        time: (N,) s.
+        error: (N,) m.
+        band: half-width of the band (m).
+
+    Returns:
+        The settling time: the first sample from which ``|error| <= band`` holds to the end.
+    """
+    outside = np.flatnonzero(np.abs(error) > band)
+    if len(outside) == 0:
+        return float(time[0])
+    last = outside[-1]
+    return math.inf if last == len(error) - 1 else float(time[last + 1])
+
+
+#: The columns of :func:`metrics`, in the order of ``metrics.csv``.
+METRIC_COLUMNS = (
+    "success", "settling_time_s", "overshoot_m", "steady_state_error_m", "iae", "ise",
+    "max_abs_voltage_v", "control_energy", "max_abs_beam_angle_rad", "time_on_stop_s",
+    "max_abs_f", "time_f_infeasible_s", "disturbance_peak_m", "recovery_time_s",
+)  # fmt: skip
+
+
+def _integral(time: np.ndarray, values: np.ndarray) -> float:
+    return float(np.trapezoid(values, time)) if len(time) > 1 else 0.0
+
+
+def metrics(
+    traj: Trajectory, band: float | None = None, steady_window_s: float = 2.0
+) -> dict[str, Any]:
+    """The numbers of the reproduction report for one trajectory.
+
+    * ``success``: the ball stayed on the beam for the whole episode and ends within the band.
+    * ``settling_time_s``: 2 % settling time, the time from which ``|x1 - y_d| <= band`` holds
+      until the disturbance starts (or the end); ``band`` defaults to 2 % of the initial error,
+      which is :data:`PAPER_BAND_M` = 3.6 mm for the paper's cases. ``inf`` if never settled.
+    * ``overshoot_m``: the largest excursion past y_d, away from the side the ball started on,
+      before the disturbance.
+    * ``steady_state_error_m``: mean ``|x1 - y_d|`` over the last ``steady_window_s`` s.
+    * ``iae``, ``ise``: integrals of ``|e|`` (m s) and ``e^2`` (m^2 s) over the episode.
+    * ``max_abs_voltage_v``, ``control_energy`` (integral of u^2, V^2 s),
+      ``max_abs_beam_angle_rad``, ``time_on_stop_s`` (time with the beam resting on a stop).
+    * ``max_abs_f``, ``time_f_infeasible_s``: DSC's |f(t)| of (19) and the time with |f| > 1
+      (``None`` for policies without f).
+    * ``disturbance_peak_m``: the largest |e| after the disturbance starts, and
+      ``recovery_time_s`` the time from its start until the error is back in the band for good
+      (``None`` without a disturbance; ``inf`` if it never recovers).
+
+    Args:
+        traj: the trajectory.
+        band: half-width of the settling band (m); default 2 % of the initial error.
+        steady_window_s: window of the steady-state error (s).
+
+    Returns:
+        ``{column: value}`` for :data:`METRIC_COLUMNS`.
+    """
+    time, e, u = traj.time, traj.error, traj.inputs
+    if band is None:
+        band = 0.02 * abs(e[0]) if abs(e[0]) > 0.0 else PAPER_BAND_M
+    start_tick, _, force = (
+        traj.info["disturbance"].ticks() if "disturbance" in traj.info else (0, 0, 0.0)
+    )
+    disturbed = force != 0.0 and start_tick * 1e-3 <= time[-1]
+    t_dist = start_tick * 1e-3 if disturbed else math.inf
+    before = time < t_dist
+    settle = settling_time(time[before], e[before], band) if before.any() else math.inf
+    direction = -1.0 if e[0] > 0.0 else 1.0
+    overshoot = max(0.0, float(np.max(direction * e[before]))) if before.any() else 0.0
+    steady = time >= time[-1] - steady_window_s
+    dt = traj.dt
+    f = traj.diagnostics.get("f")
+    after = time >= t_dist
+    out: dict[str, Any] = {
+        "success": bool(not traj.terminated and traj.truncated and abs(e[-1]) <= band),
+        "settling_time_s": settle,
+        "overshoot_m": overshoot,
+        "steady_state_error_m": float(np.mean(np.abs(e[steady]))),
+        "iae": _integral(time, np.abs(e)),
+        "ise": _integral(time, e * e),
+        "max_abs_voltage_v": float(np.max(np.abs(u))),
+        "control_energy": _integral(time, u * u),
+        "max_abs_beam_angle_rad": float(np.max(np.abs(traj.states[:, 2]))),
+        "time_on_stop_s": float(np.count_nonzero(traj.beam_on_stop[1:]) * dt),
+        "max_abs_f": None if f is None else float(np.max(np.abs(f))),
+        "time_f_infeasible_s": None
+        if f is None
+        else float(np.count_nonzero(np.abs(f[:-1]) > 1.0) * dt),
+        "disturbance_peak_m": float(np.max(np.abs(e[after]))) if disturbed else None,
+        "recovery_time_s": (settling_time(time[after], e[after], band) - t_dist)
+        if disturbed
+        else None,
+    }
+    return out

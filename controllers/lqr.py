@@ -1,0 +1,102 @@
+"""LQR on the Jacobian linearisation of the nominal model (7), the linear baseline."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+from scipy.signal import cont2discrete
+
+from ballbeam_gym.dynamics import equilibrium_voltage
+from ballbeam_gym.integrator import NOMINAL, state_derivative
+from ballbeam_gym.params import BallBeamParams, Coefficients
+
+from ._dsc_common import check_gains
+from .base import Controller
+
+__all__ = ["LQR", "linearise"]
+
+
+def linearise(
+    c: Coefficients, x1_eq: float, model: int = NOMINAL, step: float = 1e-6
+) -> tuple[np.ndarray, np.ndarray]:
+    """Jacobians ``(A, B)`` of a model at the equilibrium ``x = [x1_eq, 0, 0, 0]``, u = u_eq.
+
+    Central differences of :func:`ballbeam_gym.integrator.state_derivative`; the truncation
+    error is about ``step^2`` times the third derivatives, far below 1e-8 here.
+
+    Args:
+        c: model coefficients.
+        x1_eq: the ball's equilibrium position (m).
+        model: the model's code (default (7)).
+        step: difference step, in state units and volts.
+
+    Returns:
+        ``A`` of shape (4, 4) and ``B`` of shape (4, 1).
+    """
+    x_eq = np.array([x1_eq, 0.0, 0.0, 0.0])
+    u_eq = float(equilibrium_voltage(x1_eq, 0.0, c))
+
+    def f(x: np.ndarray, u: float) -> np.ndarray:
+        return np.array(state_derivative(model, *x.tolist(), u, 0.0, c))
+
+    a = np.empty((4, 4))
+    for j in range(4):
+        dx = np.zeros(4)
+        dx[j] = step
+        a[:, j] = (f(x_eq + dx, u_eq) - f(x_eq - dx, u_eq)) / (2.0 * step)
+    b = ((f(x_eq, u_eq + step) - f(x_eq, u_eq - step)) / (2.0 * step)).reshape(4, 1)
+    return a, b
+
+
+class LQR(Controller):
+    """Discrete LQR at the control period on the linearisation of (7), plus the equilibrium voltage.
+
+    ``u = u_eq(y_d) - K [x1 - y_d, x2, x3, x4]`` with ``u_eq(y_d) = (E + F y_d) / C`` and K the
+    discrete-time LQR gain (zero-order hold at dt, :func:`scipy.linalg.solve_discrete_are`) for
+    the Jacobians of (7) at ``x = [design_target, 0, 0, 0]``. No integral action: with another
+    ball than the design's, the equilibrium voltage is wrong and the ball settles off the setpoint
+    (that is what a user picking LQR first would see).
+
+    Q and R follow Bryson's rule, ``Q = diag(1 / x_max^2)``, ``R = 1 / u_max^2``, with the
+    acceptable excursions ``x_max = (0.1 m, 0.2 m/s, 0.05 rad, 1 rad/s)`` and ``u_max = 4 V``.
+
+    Args:
+        params: the parameters the controller designs with (default: Table I).
+        dt: control period (s).
+        q: the diagonal of Q.
+        r: R.
+        design_target: the setpoint of the linearisation (m).
+
+    Example:
+        >>> from controllers import LQR
+        >>> u, state = LQR(dt=0.001).predict([0.38, 0.0, 0.0, 0.0, 0.2])
+    """
+
+    state_fields: ClassVar[tuple[str, ...]] = ("initialised",)
+
+    def __init__(
+        self,
+        params: BallBeamParams | None = None,
+        dt: float = 0.001,
+        q: tuple[float, float, float, float] = (100.0, 25.0, 400.0, 1.0),
+        r: float = 1.0 / 16.0,
+        design_target: float = 0.2,
+    ) -> None:
+        super().__init__(params, dt)
+        self.q = check_gains("q", q, 4, allow_zero=True)
+        self.r = check_gains("r", (r,), 1)[0]
+        self.design_target = check_gains("design_target", (design_target,), 1)[0]
+        a, b = linearise(self.c, self.design_target)
+        ad, bd, *_ = cont2discrete((a, b, np.eye(4), np.zeros((4, 1))), self.dt, method="zoh")
+        qm, rm = np.diag(self.q), np.array([[self.r]])
+        p = solve_discrete_are(ad, bd, qm, rm)
+        self.K = np.linalg.solve(rm + bd.T @ p @ bd, bd.T @ p @ ad).ravel()
+        self.A_lin, self.B_lin = a, b
+
+    def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, initialised: Any) -> tuple[Any, ...]:
+        """See :meth:`Controller._law`."""
+        k1, k2, k3, k4 = self.K.tolist()
+        u_eq = equilibrium_voltage(y_d, 0.0, self.c)
+        return u_eq - (k1 * (x1 - y_d) + k2 * x2 + k3 * x3 + k4 * x4), 1.0

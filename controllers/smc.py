@@ -1,0 +1,83 @@
+"""Sliding-mode control on the full state, the comparison controller of the paper's case 4."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+from ballbeam_gym import _xp as xp
+from ballbeam_gym.dynamics import ball_acceleration, beam_acceleration_nominal, inverse_inertia, lever_cos_theta
+from ballbeam_gym.params import BallBeamParams
+
+from ._dsc_common import check_gains
+from .base import Controller
+
+__all__ = ["SMC"]
+
+
+class SMC(Controller):
+    """Sliding-mode control in the line of Almutairi and Zribi (Nonlinear Dyn. 59, 2010), the
+    paper's reference [7] as far as the text lets one tell.
+
+    Surface on the full state, with e = x1 - y_d:
+
+    ``s = x4 + gamma1 x3 + gamma2 x2 + gamma3 e``.
+
+    On s = 0 the ball subsystem, linearised (x2' = -a x3 with a = A g), has the characteristic
+    polynomial ``lambda^3 + gamma1 lambda^2 - a gamma2 lambda - a gamma3``; the gains place its
+    three roots at ``-p``: ``gamma1 = 3p``, ``gamma2 = -3p^2 / a``, ``gamma3 = -p^3 / a``.
+
+    Reaching law ``s' = -k s - eta sat(s / phi)``, from the design model (7):
+
+    ``u = [-k s - eta sat(s/phi) - gamma1 x4 - gamma2 x2' - gamma3 x2 - f4(x)] / g4(x)``,
+
+    where ``x4' = f4(x) + g4(x) u`` is model (7) (``g4 = B(x1) C cos x3 cos(theta)``) and x2' its
+    ball row. Inside the boundary layer the loop on s has the gain ``k + eta/phi``; a mismatch
+    Delta of the beam row (the small ball: about 0.6 rad/s^2 at y_d = 0.2 m) leaves
+    ``s = Delta / (k + eta/phi)`` and hence ``e = s / |gamma3|``. The defaults (p = 3 rad/s,
+    so gamma = (9, -3.89, -3.89); k = 20 1/s, eta = 2 rad/s^2, phi = 0.01 rad/s) make that about
+    1.3 mm for the small ball (0.8 mm measured in case 3), inside the paper's 3.6 mm band, with a
+    loop gain of 220 1/s far below the 1 kHz sampling rate. p = 2 rad/s is too slow to catch the
+    ball of case 2 before it leaves the beam.
+
+    Args:
+        params: the parameters the controller designs with (default: Table I).
+        dt: control period (s).
+        pole: the sliding dynamics' triple pole p (rad/s).
+        k: linear reaching gain (1/s).
+        eta: switching gain (rad/s^2).
+        phi: boundary layer of the saturation (rad/s).
+
+    Example:
+        >>> from controllers import SMC
+        >>> u, state = SMC(dt=0.001).predict([0.38, 0.0, 0.0, 0.0, 0.2])
+    """
+
+    state_fields: ClassVar[tuple[str, ...]] = ("initialised", "s")
+
+    def __init__(
+        self,
+        params: BallBeamParams | None = None,
+        dt: float = 0.001,
+        pole: float = 3.0,
+        k: float = 20.0,
+        eta: float = 2.0,
+        phi: float = 0.01,
+    ) -> None:
+        super().__init__(params, dt)
+        self.pole, self.k, self.eta, self.phi = check_gains("(pole, k, eta, phi)", (pole, k, eta, phi), 4)
+        a = self.c.A * self.c.g
+        p = self.pole
+        self.gamma = (3.0 * p, -3.0 * p * p / a, -(p**3) / a)
+
+    def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, initialised: Any, s_prev: Any) -> tuple[Any, ...]:
+        """See :meth:`Controller._law`."""
+        c = self.c
+        g1, g2, g3 = self.gamma
+        x3c = xp.clip(x3, -self.params.x3_stop, self.params.x3_stop)
+        s = x4 + g1 * x3 + g2 * x2 + g3 * (x1 - y_d)
+        x2_dot = ball_acceleration(x1, x3c, x4, 0.0, c)
+        f4 = beam_acceleration_nominal(x1, x2, x3c, x4, 0.0, c)
+        g4 = inverse_inertia(x1, c) * c.C * xp.cos(x3c) * lever_cos_theta(x3c, c)
+        v = -self.k * s - self.eta * xp.clip(s / self.phi, -1.0, 1.0)
+        u = (v - g1 * x4 - g2 * x2_dot - g3 * x2 - f4) / g4
+        return u, 1.0, s
