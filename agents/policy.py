@@ -180,7 +180,7 @@ class LearnedPolicy(Policy):
             )
         except PolicyFileError:
             raise
-        except Exception as err:  # noqa: BLE001 - any failure to parse is a corrupt file
+        except Exception as err:
             raise PolicyFileError(f"policy files {npz} / {meta} are corrupt ({err}). {hint}".strip()) from err
 
     def __repr__(self) -> str:

@@ -17,7 +17,6 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-
 __all__ = [
     "PAPER_BAND_M",
     "PredictPolicy",

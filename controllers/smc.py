@@ -5,7 +5,12 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 from ballbeam_gym import _xp as xp
-from ballbeam_gym.dynamics import ball_acceleration, beam_acceleration_nominal, inverse_inertia, lever_cos_theta
+from ballbeam_gym.dynamics import (
+    ball_acceleration,
+    beam_acceleration_nominal,
+    inverse_inertia,
+    lever_cos_theta,
+)
 from ballbeam_gym.params import BallBeamParams
 
 from ._dsc_common import check_gains
