@@ -20,8 +20,10 @@ __all__ = ["SMC"]
 
 
 class SMC(Controller):
-    """Sliding-mode control in the line of Almutairi and Zribi (Nonlinear Dyn. 59, 2010), the
-    paper's reference [7] as far as the text lets one tell.
+    """Sliding-mode control in the line of Almutairi and Zribi (Nonlinear Dyn. 59, 2010).
+
+    That paper is the most likely identity of the reference [7] that case 4 compares with; the text
+    does not give the comparison controller's equations, so this is a design in that line of work.
 
     Surface on the full state, with e = x1 - y_d:
 
