@@ -36,7 +36,9 @@ def _retrain_hint(name: str) -> str:
     )
 
 
-def load(name: str | None = None, *, path: str | Path | None = None, dt: float = 0.001) -> LearnedPolicy:
+def load(
+    name: str | None = None, *, path: str | Path | None = None, dt: float = 0.001
+) -> LearnedPolicy:
     """A shipped agent by name, or a policy the user exported by training.
 
     Args:
@@ -55,9 +57,13 @@ def load(name: str | None = None, *, path: str | Path | None = None, dt: float =
     if (name is None) == (path is None):
         raise ValueError("give either the name of a shipped agent or the path of a trained policy")
     if path is not None:
-        return LearnedPolicy.from_files(path, dt=dt, hint="Re-run its `python -m agents.train` command.")
+        return LearnedPolicy.from_files(
+            path, dt=dt, hint="Re-run its `python -m agents.train` command."
+        )
     names = available()
-    known = {p.stem for p in SHIPPED_DIR.glob("*.json")} | {p.stem for p in SHIPPED_DIR.glob("*.npz")}
+    known = {p.stem for p in SHIPPED_DIR.glob("*.json")} | {
+        p.stem for p in SHIPPED_DIR.glob("*.npz")
+    }
     if name not in known | set(names):
         raise ValueError(f"unknown agent {name!r}; shipped agents are {names}")
     return LearnedPolicy.from_files(SHIPPED_DIR / name, dt=dt, hint=_retrain_hint(str(name)))

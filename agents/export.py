@@ -25,7 +25,9 @@ def _layers(modules: list[Any]) -> tuple[list[tuple[np.ndarray, np.ndarray]], se
             if isinstance(layer, nn.Sequential):
                 continue
             if isinstance(layer, nn.Linear):
-                weights.append((layer.weight.detach().cpu().numpy(), layer.bias.detach().cpu().numpy()))
+                weights.append(
+                    (layer.weight.detach().cpu().numpy(), layer.bias.detach().cpu().numpy())
+                )
             elif isinstance(layer, nn.ReLU):
                 activations.add("relu")
             elif isinstance(layer, nn.Tanh):
@@ -35,7 +37,9 @@ def _layers(modules: list[Any]) -> tuple[list[tuple[np.ndarray, np.ndarray]], se
     return weights, activations
 
 
-def export_sb3(model: Any, agent_dt: float, u_max: float, metadata: dict[str, Any] | None = None) -> LearnedPolicy:
+def export_sb3(
+    model: Any, agent_dt: float, u_max: float, metadata: dict[str, Any] | None = None
+) -> LearnedPolicy:
     """The deterministic actor of ``model`` as a NumPy policy.
 
     Args:

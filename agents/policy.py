@@ -167,7 +167,8 @@ class LearnedPolicy(Policy):
                 raise ValueError(f"format {info.get('format')!r}, expected {FORMAT_VERSION}")
             with np.load(npz, allow_pickle=False) as data:
                 weights = [
-                    (np.array(data[f"W{i}"]), np.array(data[f"b{i}"])) for i in range(int(info["layers"]))
+                    (np.array(data[f"W{i}"]), np.array(data[f"b{i}"]))
+                    for i in range(int(info["layers"]))
                 ]
             return cls(
                 weights,
@@ -181,7 +182,9 @@ class LearnedPolicy(Policy):
         except PolicyFileError:
             raise
         except Exception as err:
-            raise PolicyFileError(f"policy files {npz} / {meta} are corrupt ({err}). {hint}".strip()) from err
+            raise PolicyFileError(
+                f"policy files {npz} / {meta} are corrupt ({err}). {hint}".strip()
+            ) from err
 
     def __repr__(self) -> str:
         return (

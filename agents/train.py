@@ -98,9 +98,7 @@ def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any
     return dict(data[ENV_ID])
 
 
-def make_envs(
-    n_envs: int, env_kwargs: dict[str, Any], seed: int
-) -> tuple[VecEnv, VecEnv]:
+def make_envs(n_envs: int, env_kwargs: dict[str, Any], seed: int) -> tuple[VecEnv, VecEnv]:
     """The training envs and the evaluation envs (cases 1-4, one per env, at the training period)."""
     train_env = VecMonitor(FeatureVecEnv(SB3VecEnv.make(n_envs, **env_kwargs)))
     train_env.seed(seed)
@@ -206,9 +204,13 @@ def ship(stem: str | Path, name: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m agents.train", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("--algo", choices=sorted(ALGORITHMS), required=True)
-    parser.add_argument("--timesteps", type=int, default=None, help="default: the file's n_timesteps")
+    parser.add_argument(
+        "--timesteps", type=int, default=None, help="default: the file's n_timesteps"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="run directory (default: runs/<algo>)")
     parser.add_argument("--hyperparams", default=None, help="YAML file (default: the shipped one)")
@@ -216,7 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations")
     parser.add_argument("--tensorboard", action="store_true", help="log to <out>/tb")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--ship", metavar="NAME", default=None, help="install as shipped agent NAME")
+    parser.add_argument(
+        "--ship", metavar="NAME", default=None, help="install as shipped agent NAME"
+    )
     parser.add_argument("-v", "--verbose", type=int, default=0)
     args = parser.parse_args(argv)
     out = args.out or f"runs/{args.algo}"
@@ -235,7 +239,9 @@ def main(argv: list[str] | None = None) -> int:
         command=command,
     )
     info = json.loads(stem.with_suffix(".json").read_text())
-    print(f"trained {args.algo} in {info['train_seconds']} s; best eval reward {info['best_eval_mean_reward']:.1f}")
+    print(
+        f"trained {args.algo} in {info['train_seconds']} s; best eval reward {info['best_eval_mean_reward']:.1f}"
+    )
     print(f"exported {stem}.npz / .json")
     if args.ship:
         ship(stem, args.ship)

@@ -46,7 +46,9 @@ def check_dt(dt: float) -> float:
     Raises:
         ValueError: unless it is finite and > 0.
     """
-    if isinstance(dt, bool) or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+    if isinstance(dt, bool) or not (
+        isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0
+    ):
         raise ValueError(f"dt must be a finite control period > 0 s, got {dt!r}")
     return float(dt)
 
@@ -232,7 +234,9 @@ class Controller(Policy):
         n = obs.shape[0]
         out = self._law(*obs.T, *rows.T)
         columns = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in out[1:]]
-        return np.broadcast_to(np.asarray(out[0], dtype=np.float64), (n,)), np.stack(columns, axis=1)
+        return np.broadcast_to(np.asarray(out[0], dtype=np.float64), (n,)), np.stack(
+            columns, axis=1
+        )
 
     @abstractmethod
     def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, *state: Any) -> tuple[Any, ...]:

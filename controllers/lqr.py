@@ -95,7 +95,9 @@ class LQR(Controller):
         self.K = np.linalg.solve(rm + bd.T @ p @ bd, bd.T @ p @ ad).ravel()
         self.A_lin, self.B_lin = a, b
 
-    def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, initialised: Any) -> tuple[Any, ...]:
+    def _law(
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, initialised: Any
+    ) -> tuple[Any, ...]:
         """See :meth:`Controller._law`."""
         k1, k2, k3, k4 = self.K.tolist()
         u_eq = equilibrium_voltage(y_d, 0.0, self.c)

@@ -71,12 +71,16 @@ class SMC(Controller):
         phi: float = 0.01,
     ) -> None:
         super().__init__(params, dt)
-        self.pole, self.k, self.eta, self.phi = check_gains("(pole, k, eta, phi)", (pole, k, eta, phi), 4)
+        self.pole, self.k, self.eta, self.phi = check_gains(
+            "(pole, k, eta, phi)", (pole, k, eta, phi), 4
+        )
         a = self.c.A * self.c.g
         p = self.pole
         self.gamma = (3.0 * p, -3.0 * p * p / a, -(p**3) / a)
 
-    def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, initialised: Any, s_prev: Any) -> tuple[Any, ...]:
+    def _law(
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, initialised: Any, s_prev: Any
+    ) -> tuple[Any, ...]:
         """See :meth:`Controller._law`."""
         c = self.c
         g1, g2, g3 = self.gamma
