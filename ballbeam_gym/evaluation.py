@@ -202,6 +202,7 @@ def rollout_batch(
     *,
     options: Mapping[str, Any] | None = None,
     seed: int = 0,
+    record_every: int = 1,
     **env_kwargs: Any,
 ) -> list[Trajectory]:
     """Run ``n_episodes`` episodes at once on :class:`~ballbeam_gym.vector_env.BallBeamVectorEnv`.
@@ -216,12 +217,17 @@ def rollout_batch(
         n_episodes: number of episodes (rows).
         options: reset options, each one value or one per row (see the vector env).
         seed: row i is reset with ``seed + i``.
+        record_every: keep every k-th sample (and the last one of each episode), to bound the
+            memory of large sweeps; 1 keeps them all.
         **env_kwargs: arguments of the vector env.
 
     Returns:
         One trajectory per row.
     """
     from .vector_env import BallBeamVectorEnv
+
+    if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
+        raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
 
     venv = BallBeamVectorEnv(n_episodes, **env_kwargs)
     obs, _ = venv.reset(seed=seed, options=dict(options) if options else None)
@@ -242,22 +248,34 @@ def rollout_batch(
     diag: dict[str, list[np.ndarray]] = {}
     state: Any = None
     start = np.ones(n, dtype=bool)
+    done_before = np.zeros(n, dtype=bool)
+    k = 0
     while active.any():
         actions, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
-        for key, value in (_diagnostics(policy, state) or {}).items():
-            diag.setdefault(key, []).append(value.copy())
+        keep = k % record_every == 0
+        if keep:
+            for key, value in (_diagnostics(policy, state) or {}).items():
+                diag.setdefault(key, []).append(value.copy())
         obs, _, term, trunc, step_infos = venv.step(actions)
-        start = term | trunc
-        inputs.append(step_infos["voltage"])
-        times.append(venv.t)
-        states.append(venv.state)
-        observations.append(obs.astype(np.float64))
-        targets.append(venv.target)
-        stops.append(step_infos["beam_on_stop"])
-        length[active] += 1
-        terminated |= active & term
-        truncated |= active & trunc
-        active &= ~(term | trunc)
+        k += 1
+        # NEXT_STEP autoreset: a row done at step k is reset by step k + 1, whose observation
+        # starts its new episode.
+        start, done_before = done_before, term | trunc
+        ending = active & done_before
+        if keep or ending.any():
+            if not keep:  # a row ends between recorded samples: record this step for it
+                for key, value in (_diagnostics(policy, state) or {}).items():
+                    diag.setdefault(key, []).append(value.copy())
+            inputs.append(step_infos["voltage"])
+            times.append(venv.t)
+            states.append(venv.state)
+            observations.append(obs.astype(np.float64))
+            targets.append(venv.target)
+            stops.append(step_infos["beam_on_stop"])
+            length[active] += 1
+        terminated |= ending & term
+        truncated |= ending & trunc
+        active &= ~done_before
     stacked = {
         "time": np.stack(times), "states": np.stack(states), "observations": np.stack(observations),
         "target": np.stack(targets), "stop": np.stack(stops), "inputs": np.stack(inputs),
@@ -365,7 +383,6 @@ def metrics(
     direction = -1.0 if e[0] > 0.0 else 1.0
     overshoot = max(0.0, float(np.max(direction * e[before]))) if before.any() else 0.0
     steady = time >= time[-1] - steady_window_s
-    dt = traj.dt
     f = traj.diagnostics.get("f")
     after = time >= t_dist
     out: dict[str, Any] = {
@@ -378,11 +395,11 @@ def metrics(
         "max_abs_voltage_v": float(np.max(np.abs(u))),
         "control_energy": _integral(time, u * u),
         "max_abs_beam_angle_rad": float(np.max(np.abs(traj.states[:, 2]))),
-        "time_on_stop_s": float(np.count_nonzero(traj.beam_on_stop[1:]) * dt),
+        "time_on_stop_s": float(np.sum(np.diff(time)[traj.beam_on_stop[1:]])),
         "max_abs_f": None if f is None else float(np.max(np.abs(f))),
-        "time_f_infeasible_s": None
-        if f is None
-        else float(np.count_nonzero(np.abs(f[:-1]) > 1.0) * dt),
+        "time_f_infeasible_s": (
+            None if f is None else float(np.sum(np.diff(time)[np.abs(f[:-1]) > 1.0]))
+        ),
         "disturbance_peak_m": float(np.max(np.abs(e[after]))) if disturbed else None,
         "recovery_time_s": (settling_time(time[after], e[after], band) - t_dist)
         if disturbed

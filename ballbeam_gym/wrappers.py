@@ -5,15 +5,15 @@ reads the ball-position sensor through an A/D converter and the motor through an
 the motor by PWM. The paper gives none of their resolutions; the defaults below are those of such
 a rig, each configurable.
 
-| Element | Default | Resolution | Reasoning |
-|---------|---------|------------|-----------|
-| Ball-position ADC | 12 bits over [0, l] | 0.098 mm | the usual DSP/FPGA board ADC; the sensor spans the beam |
-| Position noise (``noise=True``) | 0.5 mm rms | - | a resistive or optical ball track; off by default |
-| Encoder | 2000 counts/rev on the **motor** shaft | 7.5e-5 rad of beam angle at x3 = 0 | a 500-line quadrature encoder, Section V-B's "motor speed encoder" |
-| Velocity estimates | backward difference + 1st-order low-pass | 25 Hz (ball), 50 Hz (beam) cut-off | differencing a 0.1 mm / 1 ms grid alone gives 0.1 m/s steps |
-| PWM | 10 bits of duty, sign and magnitude, over +-u_max | 11.7 mV at 12 V | an FPGA counter of 1024 at 20 kHz from a 20 MHz clock |
-| Dead zone | 0 V (off) | - | optional: voltages below it do not move the motor |
-| Delay | 0 samples (off) | 1 ms each | optional: the DSP's computation time, in whole samples |
+| Element | Default | Resolution | Why |
+|---------|---------|------------|-----|
+| Ball-position ADC | 12 bits over [0, l] | 0.098 mm | a DSP/FPGA board's ADC; the sensor spans the beam |
+| Position noise | off; 0.5 mm rms with ``noise=True`` | - | a resistive or optical ball track |
+| Encoder | 2000 counts/rev, motor shaft | 7.5e-5 rad of x3 | 500-line quadrature: the "motor speed encoder" of V-B |
+| Velocities | difference + 1st-order low-pass | 25 Hz ball, 50 Hz beam | raw differences of a 0.1 mm grid jump by 0.1 m/s |
+| PWM | 10 bits, sign and magnitude, +-u_max | 11.7 mV at 12 V | a 1024-count FPGA PWM (20 kHz from 20 MHz) |
+| Dead zone | 0 V (off) | - | optional: smaller voltages do not move the motor |
+| Delay | 0 samples (off) | 1 ms each | optional: the DSP's computation time |
 
 The encoder counts the motor angle ``theta_m = n theta`` (gear ratio n); the large gear's angle
 theta and the beam angle follow from ``d sin(theta) = l sin(alpha)``:
@@ -66,8 +66,10 @@ def _check_float(name: str, value: Any, lo: float, *, strict: bool = True) -> fl
 
 
 class RigSensors(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
-    """The rig's measurements: ball position by ADC, beam angle by the motor encoder, velocities by
-    differencing and low-pass filtering at the control period.
+    """The rig's measurements: ADC ball position, encoder beam angle, filtered velocity estimates.
+
+    Velocities are backward differences of the quantised signals at the control period, smoothed by
+    a first-order low-pass (a DSP's usual estimator).
 
     Args:
         env: a ``BallBeam-v0`` env (possibly wrapped).

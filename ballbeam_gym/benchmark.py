@@ -1,0 +1,168 @@
+"""Speed measurements behind ``scripts/benchmark.py``.
+
+Timings on a shared machine are noisy, so every figure is the median of several repeats, and
+the env's step is quoted as a ratio to Gymnasium's ``Pendulum-v1`` measured in the same process.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .env import BallBeamEnv
+from .vector_env import BallBeamVectorEnv
+
+__all__ = [
+    "closed_loop_real_time_factor",
+    "env_step_vs_pendulum",
+    "predict_cost",
+    "time_per_call",
+    "vector_throughput",
+]
+
+
+def time_per_call(fn: Callable[[], Any], calls: int, repeats: int = 7) -> float:
+    """Median over ``repeats`` of the mean wall time of ``fn()`` over ``calls`` calls (s)."""
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        samples.append((time.perf_counter() - start) / calls)
+    return statistics.median(samples)
+
+
+def _stepper(env: gym.Env, action: np.ndarray, reset: Callable[[], Any]) -> Callable[[], Any]:
+    def step() -> None:
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            reset()
+
+    return step
+
+
+def env_step_vs_pendulum(
+    backend: str = "auto", calls: int = 20_000, repeats: int = 7
+) -> dict[str, float]:
+    """Mean wall time of ``BallBeam-v0``'s ``step()`` (frame_skip 1, unwrapped) and Pendulum-v1's.
+
+    The ball rests at its equilibrium (y_d = 0.2 m, the equilibrium voltage), so no episode ends
+    inside the timed loop; Pendulum steps with a constant torque.
+
+    Args:
+        backend: the env's backend.
+        calls: steps per repeat.
+        repeats: repeats; the median is reported.
+
+    Returns:
+        ``{"ballbeam_s", "pendulum_s", "ratio"}``.
+    """
+    env = BallBeamEnv(x0=(0.2, 0.0, 0.0, 0.0), backend=backend)
+    env.reset(seed=0)
+    params = env.params
+    u = np.array([(params.E + params.F * 0.2) / params.C])
+    pendulum = gym.make("Pendulum-v1").unwrapped
+    pendulum.reset(seed=0)
+    torque = np.array([0.5], dtype=np.float32)
+    bb, pd = [], []
+    for _ in range(repeats):  # interleaved, so that both see the same machine load
+        bb.append(time_per_call(_stepper(env, u, lambda: env.reset(seed=0)), calls, 1))
+        pd.append(
+            time_per_call(_stepper(pendulum, torque, lambda: pendulum.reset(seed=0)), calls, 1)
+        )
+    ballbeam, pendulum_s = statistics.median(bb), statistics.median(pd)
+    return {"ballbeam_s": ballbeam, "pendulum_s": pendulum_s, "ratio": ballbeam / pendulum_s}
+
+
+def predict_cost(policy: Any, batch: int, calls: int, repeats: int = 7) -> float:
+    """Median wall time of one ``predict`` call on ``batch`` observations (``0`` = one ``(5,)``)."""
+    obs1 = np.array([0.3, 0.01, 0.01, 0.0, 0.2], dtype=np.float32)
+    obs = obs1 if batch == 0 else np.tile(obs1, (batch, 1))
+    _, state = policy.predict(obs)
+    return time_per_call(lambda: policy.predict(obs, state=state), calls, repeats)
+
+
+def closed_loop_real_time_factor(
+    policy: Any, num_envs: int = 1, case: int = 1, repeats: int = 3, backend: str = "auto"
+) -> float:
+    """Simulated seconds per wall second of full 20 s closed-loop episodes at 1 ms.
+
+    ``num_envs = 1`` runs the single env with one observation per ``predict``; more runs the vector
+    env with one batched ``predict`` per step and counts every env's simulated time.
+
+    Args:
+        policy: anything with ``predict``.
+        num_envs: envs run at once.
+        case: the paper's case.
+        repeats: episodes (batches) timed; the median is reported.
+        backend: the envs' backend.
+
+    Returns:
+        The aggregate real-time factor.
+    """
+    samples = []
+    for _ in range(repeats):
+        if num_envs == 1:
+            env = BallBeamEnv(case=case, backend=backend)
+            obs, _ = env.reset(seed=0)
+            state, done = None, False
+            start = time.perf_counter()
+            while not done:
+                action, state = policy.predict(obs, state=state)
+                obs, _, terminated, truncated, _ = env.step(action)
+                done = terminated or truncated
+            wall = time.perf_counter() - start
+            simulated = env.t
+        else:
+            venv = BallBeamVectorEnv(
+                num_envs, case=case, backend=backend, autoreset_mode="SameStep"
+            )
+            obs, _ = venv.reset(seed=0)
+            state = None
+            steps = round(venv.episode_seconds / venv.dt)
+            start = time.perf_counter()
+            for _ in range(steps):
+                action, state = policy.predict(obs, state=state)
+                obs, *_ = venv.step(action)
+            wall = time.perf_counter() - start
+            simulated = num_envs * steps * venv.dt
+        samples.append(simulated / wall)
+    return statistics.median(samples)
+
+
+def vector_throughput(
+    num_envs: int, steps: int | None = None, repeats: int = 5, backend: str = "auto", seed: int = 0
+) -> float:
+    """Env-steps per second of :class:`BallBeamVectorEnv` (frame_skip 1) with random actions.
+
+    Random voltages in ``[-12, 12]`` V drop balls off the beam within a second or two, so the timed
+    loop includes the NEXT_STEP autoresets.
+
+    Args:
+        num_envs: rows.
+        steps: vector steps per repeat (default: about 2 million env-steps, at least 50).
+        repeats: repeats; the median is reported.
+        backend: ``"auto"``, ``"python"`` (the NumPy path for arrays) or ``"numba"``.
+        seed: seed of the env and of the actions.
+
+    Returns:
+        Env-steps (of 1 ms) per wall second.
+    """
+    venv = BallBeamVectorEnv(num_envs, backend=backend)
+    venv.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    actions = [rng.uniform(-12.0, 12.0, size=(num_envs, 1)) for _ in range(64)]
+    for k in range(20):  # warm-up, compiles the kernel
+        venv.step(actions[k % 64])
+    steps = steps or max(50, 2_000_000 // num_envs)
+    counter = iter(range(10**12))
+
+    def step() -> None:
+        venv.step(actions[next(counter) % 64])
+
+    return num_envs / time_per_call(step, steps, repeats)

@@ -1,0 +1,116 @@
+"""Speed of the env, the controllers and the vector env (issue targets in brackets).
+
+    python scripts/benchmark.py                     # everything, about 3 minutes on 2 cores
+    python scripts/benchmark.py --sections env vector --repeats 5
+
+Every figure is a median over repeats; the env's step is quoted as a ratio to Gymnasium's
+Pendulum-v1 measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import platform
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ballbeam_gym.benchmark import (
+    closed_loop_real_time_factor,
+    env_step_vs_pendulum,
+    predict_cost,
+    vector_throughput,
+)
+from controllers import DSC, LQR, SMC, TSFADSC
+
+SECTIONS = ("env", "controllers", "vector")
+
+
+def backends() -> list[str]:
+    return ["python", "numba"] if importlib.util.find_spec("numba") else ["python"]
+
+
+def env_section(repeats: int) -> None:
+    print(
+        "## BallBeam-v0 step() against Pendulum-v1 (frame_skip 1, unwrapped) [target: ratio <= 1.0]"
+    )
+    print("| backend | BallBeam-v0 step (us) | Pendulum-v1 step (us) | ratio |")
+    print("|---|---|---|---|")
+    for backend in backends():
+        r = env_step_vs_pendulum(backend=backend, repeats=repeats)
+        print(
+            f"| {backend} | {r['ballbeam_s'] * 1e6:.2f} | {r['pendulum_s'] * 1e6:.2f} | {r['ratio']:.2f} |"
+        )
+    print()
+
+
+def controllers_section(repeats: int) -> None:
+    env_us = env_step_vs_pendulum(backend="auto", repeats=3)["ballbeam_s"] * 1e6
+    print(
+        "## Controllers: predict() per call [target: single ~ one env step; batch far less per row]"
+    )
+    print(f"(one env step here: {env_us:.2f} us)")
+    print("| controller | single (us) | single / env step | batch 1024 (us) | per row (us) |")
+    print("|---|---|---|---|---|")
+    for cls in (DSC, TSFADSC, SMC, LQR):
+        single = predict_cost(cls(), 0, 5000, repeats) * 1e6
+        batch = predict_cost(cls(), 1024, 200, repeats) * 1e6
+        print(
+            f"| {cls.__name__} | {single:.2f} | {single / env_us:.2f} | {batch:.0f} | {batch / 1024:.3f} |"
+        )
+    print()
+    print(
+        "## Closed loop, 20 s of case 1 at 1 ms [target: single >= 20x real time; 1024 envs >= 2000x]"
+    )
+    print("| controller | single env (x real time) | 1024 envs batched (x real time, aggregate) |")
+    print("|---|---|---|")
+    for cls in (DSC, TSFADSC, SMC, LQR):
+        single = closed_loop_real_time_factor(cls(), 1, repeats=max(1, repeats // 2))
+        batched = closed_loop_real_time_factor(cls(), 1024, repeats=1)
+        print(f"| {cls.__name__} | {single:.0f} | {batched:.0f} |")
+    print()
+
+
+def vector_section(repeats: int) -> None:
+    print("## BallBeamVectorEnv env-steps per second (frame_skip 1, random actions, autoreset)")
+    print(
+        "[target: >= 10 million at 4096 envs; per env-step never slower than the single env from 64 envs]"
+    )
+    single = env_step_vs_pendulum(backend="auto", repeats=3)["ballbeam_s"]
+    print(f"(single env, auto backend: {1 / single:,.0f} env-steps/s)")
+    sizes = (1, 64, 1024, 4096, 16384)
+    print(
+        "| num_envs | "
+        + " | ".join(f"{b} (M env-steps/s)" for b in backends())
+        + " | best / single env |"
+    )
+    print("|---|" + "---|" * (len(backends()) + 1))
+    for n in sizes:
+        rates = [vector_throughput(n, repeats=repeats, backend=b) for b in backends()]
+        print(
+            f"| {n} | "
+            + " | ".join(f"{r / 1e6:.2f}" for r in rates)
+            + f" | {max(rates) * single:.1f}x |"
+        )
+    print()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args(argv)
+    print(
+        f"# ballbeam benchmark: Python {platform.python_version()}, {platform.machine()}, backends {backends()}\n"
+    )
+    for name in args.sections:
+        {"env": env_section, "controllers": controllers_section, "vector": vector_section}[name](
+            args.repeats
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
