@@ -16,10 +16,20 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from .policy import LearnedPolicy, PolicyFileError
 
-__all__ = ["SHIPPED_DIR", "LearnedPolicy", "PolicyFileError", "available", "info", "load"]
+__all__ = [
+    "SHIPPED_DIR",
+    "LearnedPolicy",
+    "PolicyFileError",
+    "available",
+    "info",
+    "load",
+    "make_policy",
+    "policy_names",
+]
 
 SHIPPED_DIR = Path(__file__).parent / "shipped"
 
@@ -67,6 +77,35 @@ def load(
     if name not in known | set(names):
         raise ValueError(f"unknown agent {name!r}; shipped agents are {names}")
     return LearnedPolicy.from_files(SHIPPED_DIR / name, dt=dt, hint=_retrain_hint(str(name)))
+
+
+def policy_names() -> list[str]:
+    """Every name :func:`make_policy` knows: the classical controllers, then the shipped agents."""
+    from controllers import CONTROLLERS
+
+    return [*CONTROLLERS, *available()]
+
+
+def make_policy(name: str, dt: float = 0.001) -> Any:
+    """A classical controller (default gains) or a shipped agent, by name, for an env of period dt.
+
+    Args:
+        name: ``"dsc"``, ``"tsfadsc"``, ``"smc"``, ``"lqr"`` or a shipped agent's name.
+        dt: the env's control period (s).
+
+    Returns:
+        The policy, with ``predict``.
+
+    Raises:
+        ValueError: for an unknown name, listing the known ones.
+    """
+    from controllers import CONTROLLERS
+
+    if name in CONTROLLERS:
+        return CONTROLLERS[name](dt=dt)
+    if name in available():
+        return load(name, dt=dt)
+    raise ValueError(f"unknown policy {name!r}; valid names are {policy_names()}")
 
 
 def info(name: str) -> dict:

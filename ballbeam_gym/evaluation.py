@@ -203,6 +203,7 @@ def rollout_batch(
     options: Mapping[str, Any] | None = None,
     seed: int = 0,
     record_every: int = 1,
+    progress: Callable[[int, int], None] | None = None,
     **env_kwargs: Any,
 ) -> list[Trajectory]:
     """Run ``n_episodes`` episodes at once on :class:`~ballbeam_gym.vector_env.BallBeamVectorEnv`.
@@ -219,6 +220,7 @@ def rollout_batch(
         seed: row i is reset with ``seed + i``.
         record_every: keep every k-th sample (and the last one of each episode), to bound the
             memory of large sweeps; 1 keeps them all.
+        progress: called every 100 steps with ``(steps done, steps of the longest episode)``.
         **env_kwargs: arguments of the vector env.
 
     Returns:
@@ -249,6 +251,7 @@ def rollout_batch(
     state: Any = None
     start = np.ones(n, dtype=bool)
     done_before = np.zeros(n, dtype=bool)
+    horizon = round(venv.episode_seconds / venv.dt)
     k = 0
     while active.any():
         actions, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
@@ -258,6 +261,8 @@ def rollout_batch(
                 diag.setdefault(key, []).append(value.copy())
         obs, _, term, trunc, step_infos = venv.step(actions)
         k += 1
+        if progress is not None and k % 100 == 0:
+            progress(k, horizon)
         # NEXT_STEP autoreset: a row done at step k is reset by step k + 1, whose observation
         # starts its new episode.
         start, done_before = done_before, term | trunc

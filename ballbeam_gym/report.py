@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["CLAIMS", "Claim", "Verdict", "check_claims", "render_report"]
+__all__ = ["CLAIMS", "EXPLANATIONS", "Claim", "Verdict", "check_claims", "render_report"]
 
 Row = Mapping[str, Any]
 Table = Mapping[tuple[str, int, str], Row]
@@ -161,6 +161,22 @@ CLAIMS: list[Claim] = [
 ]  # fmt: skip
 
 
+#: What the numbers mean, per claim, printed under its verdict. They state what this project found
+#: when it looked for the reason a claim does or does not reproduce.
+EXPLANATIONS: dict[str, str] = {
+    "case2-dsc-infeasible": (
+        "Why: f(t) = (A x1 x4^2 - x2d' + k2 S2) / (A g) of (19). With the paper's gains (k1 = 0.5, "
+        "k2 = 1, tau2 = 0.1 s) the virtual velocity x̄2 = -k1 S1 is at most 0.09 m/s, so S2 and x2d' "
+        "stay far below A g = 6.94 m/s^2, and the centripetal term A x1 x4^2 reaches A g only for "
+        "|x4| > sqrt(g / x1) = 5 rad/s at x1 = 0.38 m, while the motor's back-EMF damping limits the "
+        "beam to about 2.3 rad/s at 12 V. The beam angle of case 2 (-0.0873 rad) does not enter f at "
+        "all. Raising the supply to 24 V (peak voltage 19.6 V) gives |f| = 0.27; no supply or stop "
+        "model we tried brings |f| near 1 in case 2 with these gains. The paper's Fig. 12 cannot be "
+        "derived from its own model and gains; it may reflect other gains or a different f."
+    ),
+}
+
+
 def index(rows: Iterable[Row]) -> dict[tuple[str, int, str], Row]:
     """A metrics table keyed by ``(controller, case, mode)``."""
     return {(str(r["controller"]), int(r["case"]), str(r["mode"])): r for r in rows}
@@ -198,13 +214,17 @@ def _policy_table(rows: Iterable[Row], case: int, mode: str) -> list[str]:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]  # fmt: skip
     for r in selected:
-        dist = ("-" if r["disturbance_peak_m"] is None
-                else f"{_mm(r['disturbance_peak_m'])} / {_s(r['recovery_time_s'])}")  # fmt: skip
+        g = r.get
+        dist = (
+            "-"
+            if g("disturbance_peak_m") is None
+            else f"{_mm(g('disturbance_peak_m'))} / {_s(g('recovery_time_s'))}"
+        )
         lines.append(
-            f"| {r['controller']} | {'yes' if r['success'] else 'no'} | {_s(r['settling_time_s'])} | "
-            f"{_mm(r['overshoot_m'])} | {_mm(r['steady_state_error_m'])} | {r['iae']:.3f} | "
-            f"{_fmt(r['max_abs_voltage_v'], ' V', digits=1)} | {_fmt(r['max_abs_beam_angle_rad'], ' rad', digits=4)} | "
-            f"{_s(r['time_on_stop_s'])} | {dist} |"
+            f"| {g('controller')} | {'yes' if g('success') else 'no'} | {_s(g('settling_time_s'))} | "
+            f"{_mm(g('overshoot_m'))} | {_mm(g('steady_state_error_m'))} | {_fmt(g('iae'), digits=3)} | "
+            f"{_fmt(g('max_abs_voltage_v'), ' V', digits=1)} | {_fmt(g('max_abs_beam_angle_rad'), ' rad', digits=4)} | "
+            f"{_s(g('time_on_stop_s'))} | {dist} |"
         )
     return lines
 

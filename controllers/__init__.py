@@ -6,4 +6,16 @@ from .lqr import LQR
 from .smc import SMC
 from .tsfadsc import TSFADSC
 
-__all__ = ["DSC", "LQR", "SMC", "TSFADSC", "Controller", "InfeasibleArcsineError", "Policy"]
+__all__ = [
+    "CONTROLLERS",
+    "DSC",
+    "LQR",
+    "SMC",
+    "TSFADSC",
+    "Controller",
+    "InfeasibleArcsineError",
+    "Policy",
+]
+
+#: The classical controllers by their command-line names.
+CONTROLLERS: dict[str, type[Controller]] = {"dsc": DSC, "tsfadsc": TSFADSC, "smc": SMC, "lqr": LQR}
