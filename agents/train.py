@@ -27,8 +27,10 @@ import yaml
 from gymnasium import spaces
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
+from ballbeam_gym.disturbances import CASE4_DISTURBANCE
 from ballbeam_gym.integrator import DT_INTERNAL
 from ballbeam_gym.sb3 import SB3VecEnv
 
@@ -41,7 +43,9 @@ ALGORITHMS = {"sac": SAC, "td3": TD3, "ppo": PPO}
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 SHIPPED_DIR = Path(__file__).parent / "shipped"
 ENV_ID = "BallBeam-v0"
-_NOT_ALGO_KEYS = ("n_timesteps", "policy", "n_envs", "env_kwargs", "policy_kwargs", "eval_freq")
+_NOT_ALGO_KEYS = (
+    "n_timesteps", "policy", "n_envs", "env_kwargs", "policy_kwargs", "eval_freq", "noise_type", "noise_std",
+)  # fmt: skip
 
 
 class FeatureVecEnv(VecEnvWrapper):
@@ -98,14 +102,29 @@ def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any
     return dict(data[ENV_ID])
 
 
+#: The episodes that pick the best model: the paper's cases 1-4 and four validation episodes with
+#: other starts, setpoints and balls (not those of :data:`agents.quality.OFF_CASE_SCENARIOS`).
+EVAL_EPISODES: dict[str, list[Any]] = {
+    "x0": [[0.38, 0, 0, 0], [0.38, 0, -0.0873, 0], [0.38, 0, 0, 0], [0.38, 0, 0, 0],
+           [0.1, 0, 0.05, 0], [0.3, 0.05, -0.03, 0], [0.2, 0, 0.0, 0], [0.05, 0, -0.02, 0]],
+    "ball": ["nominal", "nominal", "small", "small",
+             {"mass": 0.024, "radius": 0.0088}, {"mass": 0.031, "radius": 0.0099}, "small", "nominal"],
+    "target": [0.2, 0.2, 0.2, 0.2, 0.27, 0.14, 0.11, 0.3],
+    "disturbance": [None, None, None, CASE4_DISTURBANCE, None, None, None, None],
+}  # fmt: skip
+
+
 def make_envs(n_envs: int, env_kwargs: dict[str, Any], seed: int) -> tuple[VecEnv, VecEnv]:
-    """The training envs and the evaluation envs (cases 1-4, one per env, at the training period)."""
+    """The training envs and the evaluation envs (:data:`EVAL_EPISODES`, at the training period)."""
     train_env = VecMonitor(FeatureVecEnv(SB3VecEnv.make(n_envs, **env_kwargs)))
     train_env.seed(seed)
-    eval_kwargs = {"frame_skip": env_kwargs.get("frame_skip", 1), "case": [1, 2, 3, 4]}
+    eval_kwargs = {"frame_skip": env_kwargs.get("frame_skip", 1), **EVAL_EPISODES}
+    eval_kwargs["x0"] = np.array(eval_kwargs["x0"], dtype=np.float64)
     if "params" in env_kwargs:
         eval_kwargs["params"] = env_kwargs["params"]
-    eval_env = VecMonitor(FeatureVecEnv(SB3VecEnv.make(4, **eval_kwargs)))
+    eval_env = VecMonitor(
+        FeatureVecEnv(SB3VecEnv.make(len(EVAL_EPISODES["target"]), **eval_kwargs))
+    )
     eval_env.seed(seed + 10_000)
     return train_env, eval_env
 
@@ -153,13 +172,19 @@ def train(
     freq = int(eval_freq if eval_freq is not None else hp.get("eval_freq", max(total // 20, 1)))
     callback = EvalCallback(
         eval_env,
-        n_eval_episodes=4,
+        n_eval_episodes=len(EVAL_EPISODES["target"]),
         eval_freq=max(freq // n, 1),
         best_model_save_path=str(out),
         log_path=str(out),
         deterministic=True,
         verbose=verbose,
     )
+    if hp.get("noise_type") is not None:
+        if hp["noise_type"] != "normal":
+            raise ValueError(f"noise_type must be 'normal', got {hp['noise_type']!r}")
+        algo_kwargs["action_noise"] = NormalActionNoise(
+            np.zeros(1), np.full(1, float(hp.get("noise_std", 0.1)))
+        )
     model = ALGORITHMS[algo](
         hp.get("policy", "MlpPolicy"),
         train_env,

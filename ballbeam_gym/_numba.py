@@ -75,7 +75,7 @@ def _step_rows(
     horizon_ticks: int,
     l: float,  # noqa: E741
     u_max: float,
-    w: tuple[float, float, float, float],
+    w: tuple[float, float, float, float, float, float],
     low: np.ndarray,
     high: np.ndarray,
     obs: np.ndarray,

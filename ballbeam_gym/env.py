@@ -16,7 +16,7 @@ from .params import BallBeamParams, ball_coefficients
 from .scenarios import X2_MAX, X4_MAX, Scenario, ScenarioConfig
 from .transition import RewardWeights, observation, step_outcome
 
-__all__ = ["BallBeamEnv", "observation_bounds", "resolve_backend"]
+__all__ = ["BallBeamEnv", "SimulationSettings", "observation_bounds", "resolve_backend"]
 
 _BACKENDS = ("auto", "python", "numba")
 
@@ -67,7 +67,67 @@ def resolve_backend(backend: str) -> str:
     return "numba"
 
 
-class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
+class SimulationSettings:
+    """The settings both envs validate the same way (a mixin of :class:`BallBeamEnv` and the vector env)."""
+
+    metadata: ClassVar[dict[str, Any]]
+    params: BallBeamParams
+    frame_skip: int
+
+    @property
+    def dt(self) -> float:
+        """Control period (s): ``frame_skip * 0.001``."""
+        return self.frame_skip * DT_INTERNAL
+
+    def _configure(
+        self,
+        *,
+        params: BallBeamParams | None,
+        model: str,
+        frame_skip: int,
+        episode_seconds: float,
+        omega: float,
+        uncertainty: Uncertainty | None,
+        reward_weights: RewardWeights | None,
+        render_mode: str | None,
+    ) -> None:
+        """Validate and store the shared arguments (see :class:`BallBeamEnv`'s table)."""
+        self.params = BallBeamParams() if params is None else params
+        if not isinstance(self.params, BallBeamParams):
+            raise ValueError(f"params must be a BallBeamParams, got {type(self.params).__name__}")
+        self.model = model
+        self._model = model_code(model)
+        if (
+            isinstance(frame_skip, bool)
+            or not isinstance(frame_skip, (int, np.integer))
+            or frame_skip < 1
+        ):
+            raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
+        self.frame_skip = int(frame_skip)
+        if not (math.isfinite(episode_seconds) and episode_seconds >= self.dt):
+            raise ValueError(
+                f"episode_seconds must be a finite number >= dt = {self.dt} s, got {episode_seconds!r}"
+            )
+        self.episode_seconds = float(episode_seconds)
+        self._horizon_ticks = round(self.episode_seconds / DT_INTERNAL)
+        if not (math.isfinite(omega) and omega > 0.0):
+            raise ValueError(f"omega must be a finite number > 0 rad/s, got {omega!r}")
+        self.omega = float(omega)
+        if uncertainty is not None and not callable(uncertainty):
+            raise ValueError(
+                f"uncertainty must be None or a callable f(t, x, u), got {uncertainty!r}"
+            )
+        self.uncertainty = uncertainty
+        self.reward_weights = RewardWeights() if reward_weights is None else reward_weights
+        self._w = self.reward_weights.as_tuple()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"unknown render_mode {render_mode!r}; valid modes are {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+
+
+class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
     r"""The ball-and-beam of Chang, Chan and Chang's TSFADSC paper, driven by its motor voltage.
 
     ## Description
@@ -101,9 +161,9 @@ class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    ``r = exp(-|x1 - y_d| / 0.05) - 0.01 (u / u_max)^2 - 0.5 [beam on a stop]`` per step, in
-    ``[-0.51, 1]``, and -100 on the step where the ball leaves the beam
-    (:mod:`ballbeam_gym.reward`; weights by ``reward_weights``).
+    ``r = 0.5 exp(-|e| / 0.05 m) + 0.5 exp(-|e| / 0.005 m) - 0.01 (u / u_max)^2 - 0.5 [beam on a stop]``
+    per step with ``e = x1 - y_d``, in ``[-0.51, 1]``, and -100 on the step where the ball leaves the
+    beam (:mod:`ballbeam_gym.transition`; weights by ``reward_weights``).
 
     ## Starting State
 
@@ -175,39 +235,11 @@ class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
         backend: str = "auto",
         render_mode: str | None = None,
     ) -> None:
-        self.params = BallBeamParams() if params is None else params
-        if not isinstance(self.params, BallBeamParams):
-            raise ValueError(f"params must be a BallBeamParams, got {type(self.params).__name__}")
-        self.model = model
-        self._model = model_code(model)
-        if (
-            isinstance(frame_skip, bool)
-            or not isinstance(frame_skip, (int, np.integer))
-            or frame_skip < 1
-        ):
-            raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
-        self.frame_skip = int(frame_skip)
-        if not (math.isfinite(episode_seconds) and episode_seconds >= self.dt):
-            raise ValueError(
-                f"episode_seconds must be a finite number >= dt = {self.dt} s, got {episode_seconds!r}"
-            )
-        self.episode_seconds = float(episode_seconds)
-        self._horizon_ticks = round(self.episode_seconds / DT_INTERNAL)
-        if not (math.isfinite(omega) and omega > 0.0):
-            raise ValueError(f"omega must be a finite number > 0 rad/s, got {omega!r}")
-        self.omega = float(omega)
-        if uncertainty is not None and not callable(uncertainty):
-            raise ValueError(
-                f"uncertainty must be None or a callable f(t, x, u), got {uncertainty!r}"
-            )
-        self.uncertainty = uncertainty
-        self.reward_weights = RewardWeights() if reward_weights is None else reward_weights
-        self._w = self.reward_weights.as_tuple()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"unknown render_mode {render_mode!r}; valid modes are {self.metadata['render_modes']}"
-            )
-        self.render_mode = render_mode
+        self._configure(
+            params=params, model=model, frame_skip=frame_skip, episode_seconds=episode_seconds,
+            omega=omega, uncertainty=uncertainty, reward_weights=reward_weights,
+            render_mode=render_mode,
+        )  # fmt: skip
         self.scenarios = ScenarioConfig(
             self.params,
             case=case,
@@ -244,11 +276,6 @@ class BallBeamEnv(gym.Env[np.ndarray, np.ndarray]):
         self._renderer: Any = None
 
     # --- properties -------------------------------------------------------------------------------
-    @property
-    def dt(self) -> float:
-        """Control period (s): ``frame_skip * 0.001``."""
-        return self.frame_skip * DT_INTERNAL
-
     @property
     def t(self) -> float:
         """Simulated time since reset (s)."""

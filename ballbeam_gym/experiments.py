@@ -30,6 +30,7 @@ from .evaluation import (
 
 __all__ = [
     "CSV_COLUMNS",
+    "EPISODE_KEYS",
     "Run",
     "SweepRanges",
     "compare",
@@ -41,6 +42,17 @@ __all__ = [
 ]
 
 MODES = ("sim", "rig")
+#: The parameters of a sweep episode, in the order of ``sweep.csv``.
+EPISODE_KEYS = (
+    "ball_mass",
+    "ball_radius",
+    "x1",
+    "x2",
+    "x3",
+    "target",
+    "disturbance_start",
+    "disturbance_impulse",
+)
 CSV_COLUMNS = ("controller", "case", "mode", *METRIC_COLUMNS)
 
 
@@ -204,7 +216,7 @@ def sweep_episodes(
     draws = {k: rng.uniform(*spec[k], size=n) for k in keys}
     signs = np.where(rng.random(n) < 0.5, 1.0, -1.0)
     draws["disturbance_impulse"] = draws["disturbance_impulse"] * signs
-    return [{k: float(draws[k][i]) for k in keys} for i in range(n)]
+    return [{k: float(draws[k][i]) for k in EPISODE_KEYS} for i in range(n)]
 
 
 def sweep(

@@ -77,34 +77,37 @@ def case_figures(
         plt.close(fig)
         written.append(path)
 
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
-    for name, tr in trajectories.items():
-        ax1.plot(tr.time, tr.states[:, 0], label=name, lw=1.2)
-        ax2.plot(tr.time, tr.states[:, 1], label=name, lw=1.2)
+    def two_panels(
+        columns: tuple[int, int], labels: tuple[str, str], what: str, fig_no: int | None
+    ) -> Any:
+        fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+        for name, tr in trajectories.items():
+            for ax, col in zip(axes, columns, strict=True):
+                ax.plot(tr.time, tr.states[:, col], label=name, lw=1.2)
+        for ax, label in zip(axes, labels, strict=True):
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[1].set_xlabel("time (s)")
+        axes[0].set_title(f"{title}: {what}{_cf(fig_no)}")
+        return fig, axes
+
+    fig, axes = two_panels(
+        (0, 1), ("ball position x1 (m)", "ball velocity x2 (m/s)"), "ball", figs[0]
+    )
     any_tr = next(iter(trajectories.values()))
-    ax1.plot(any_tr.time, any_tr.target, "k--", lw=0.8, label="setpoint y_d")
-    ax1.set_ylabel("ball position x1 (m)")
-    ax2.set_ylabel("ball velocity x2 (m/s)")
-    ax2.set_xlabel("time (s)")
-    ax1.set_title(f"{title}: ball{_cf(figs[0])}")
-    ax1.legend(fontsize=8, ncol=2)
-    for ax in (ax1, ax2):
-        ax.grid(alpha=0.3)
+    axes[0].plot(any_tr.time, any_tr.target, "k--", lw=0.8, label="setpoint y_d")
+    axes[0].legend(fontsize=8, ncol=2)
     finish(fig, "ball")
 
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
-    for name, tr in trajectories.items():
-        ax1.plot(tr.time, tr.states[:, 2], label=name, lw=1.2)
-        ax2.plot(tr.time, tr.states[:, 3], label=name, lw=1.2)
-    for s in (-x3_stop, x3_stop):
-        ax1.axhline(s, color="grey", ls=":", lw=0.8)
-    ax1.set_ylabel("beam angle x3 (rad)")
-    ax2.set_ylabel("beam angular velocity x4 (rad/s)")
-    ax2.set_xlabel("time (s)")
-    ax1.set_title(f"{title}: beam{_cf(figs[1])}; dotted: the stops")
-    ax1.legend(fontsize=8, ncol=2)
-    for ax in (ax1, ax2):
-        ax.grid(alpha=0.3)
+    fig, axes = two_panels(
+        (2, 3),
+        ("beam angle x3 (rad)", "beam angular velocity x4 (rad/s)"),
+        "beam; dotted: the stops",
+        figs[1],
+    )
+    for stop in (-x3_stop, x3_stop):
+        axes[0].axhline(stop, color="grey", ls=":", lw=0.8)
+    axes[0].legend(fontsize=8, ncol=2)
     finish(fig, "beam")
 
     fig, ax = plt.subplots(figsize=(7.5, 3.6))

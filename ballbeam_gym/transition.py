@@ -5,12 +5,15 @@ three agree exactly.
 
 Reward, per step, with e = x1 - y_d at the end of the step and u the applied voltage:
 
-``r = exp(-|e| / position_scale) - voltage_weight (u / u_max)^2 - stop_penalty [beam on a stop]``
+``r = (1 - w_p) exp(-|e| / position_scale) + w_p exp(-|e| / precision_scale)
+- voltage_weight (u / u_max)^2 - stop_penalty [beam on a stop]``
 
-and ``r = -termination_penalty`` on the step where the ball leaves the beam. The tracking term is 1
-on the setpoint, 0.93 at 3.6 mm (the paper's 2 % band), 0.14 at 0.1 m; its slope never vanishes, so
-a far ball still feels the way home, and it is sharpest at the setpoint, which pays for precision.
-With the defaults every step's reward lies in ``[-0.51, 1]`` and the terminal one is -100.
+and ``r = -termination_penalty`` on the step where the ball leaves the beam. Two scales: the wide
+term (5 cm) has a slope everywhere on the beam, so a far ball still feels the way home; the narrow
+one (5 mm, weight ``w_p = precision_weight = 0.5``) pays for the last millimetres, where the paper's
+2 % band (3.6 mm) lies. The tracking part is 1 on the setpoint, 0.90 at 1 mm, 0.71 at 3.6 mm, 0.34
+at 2 cm and 0.07 at 0.1 m. With the defaults every step's reward lies in ``[-0.51, 1]`` and the
+terminal one is -100.
 """
 
 from __future__ import annotations
@@ -29,21 +32,31 @@ class RewardWeights:
     """Weights of the reward; see the module docstring.
 
     Attributes:
-        position_scale: length scale of the tracking term (m), > 0.
+        position_scale: length scale of the wide tracking term (m), > 0.
+        precision_scale: length scale of the narrow tracking term (m), > 0.
+        precision_weight: weight of the narrow term, in [0, 1].
         voltage_weight: weight of the normalised voltage effort, >= 0.
         stop_penalty: penalty per step with the beam on a stop, >= 0.
         termination_penalty: penalty when the ball leaves the beam, >= 0.
     """
 
     position_scale: float = 0.05
+    precision_scale: float = 0.005
+    precision_weight: float = 0.5
     voltage_weight: float = 0.01
     stop_penalty: float = 0.5
     termination_penalty: float = 100.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.position_scale) and self.position_scale > 0.0):
+        for name in ("position_scale", "precision_scale"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(
+                    f"RewardWeights.{name} must be a finite number > 0 m, got {value!r}"
+                )
+        if not (math.isfinite(self.precision_weight) and 0.0 <= self.precision_weight <= 1.0):
             raise ValueError(
-                f"RewardWeights.position_scale must be > 0 m, got {self.position_scale!r}"
+                f"RewardWeights.precision_weight must lie in [0, 1], got {self.precision_weight!r}"
             )
         for name in ("voltage_weight", "stop_penalty", "termination_penalty"):
             value = getattr(self, name)
@@ -52,10 +65,12 @@ class RewardWeights:
                     f"RewardWeights.{name} must be a finite number >= 0, got {value!r}"
                 )
 
-    def as_tuple(self) -> tuple[float, float, float, float]:
+    def as_tuple(self) -> tuple[float, float, float, float, float, float]:
         """The weights in field order, the form :func:`reward` takes."""
         return (
             self.position_scale,
+            self.precision_scale,
+            self.precision_weight,
             self.voltage_weight,
             self.stop_penalty,
             self.termination_penalty,
@@ -69,7 +84,7 @@ def reward(
     on_stop: Any,
     off_beam: Any,
     u_max: float,
-    w: tuple[float, float, float, float],
+    w: tuple[float, float, float, float, float, float],
 ) -> Any:
     """The per-step reward; floats or arrays.
 
@@ -85,9 +100,20 @@ def reward(
     Returns:
         The reward.
     """
-    position_scale, voltage_weight, stop_penalty, termination_penalty = w
+    (
+        position_scale,
+        precision_scale,
+        precision_weight,
+        voltage_weight,
+        stop_penalty,
+        termination_penalty,
+    ) = w
     un = u / u_max
-    r = xp.exp(-abs(x1 - target) / position_scale) - voltage_weight * un * un
+    e = abs(x1 - target)
+    r = (1.0 - precision_weight) * xp.exp(-e / position_scale) + precision_weight * xp.exp(
+        -e / precision_scale
+    )
+    r = r - voltage_weight * un * un
     r = r - xp.where(on_stop, stop_penalty, 0.0)
     return xp.where(off_beam, -termination_penalty, r)
 
@@ -102,7 +128,7 @@ def step_outcome(
     l: float,  # noqa: E741
     x3_stop: float,
     u_max: float,
-    w: tuple[float, float, float, float],
+    w: tuple[float, float, float, float, float, float],
 ) -> tuple[Any, Any, Any, Any]:
     """Reward and flags at the end of a control period.
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -12,9 +11,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import observation_bounds, resolve_backend
+from .env import SimulationSettings, observation_bounds, resolve_backend
 from .fuzzy import OMEGA
-from .integrator import DT_INTERNAL, Uncertainty, integrate, model_code
+from .integrator import DT_INTERNAL, Uncertainty, integrate
 from .params import BallBeamParams, Coefficients, ball_coefficients
 from .scenarios import RESET_OPTIONS, Scenario, ScenarioConfig
 from .transition import RewardWeights, observation, step_outcome
@@ -51,7 +50,7 @@ def _split(settings: dict[str, Any], n: int) -> list[dict[str, Any]] | None:
     return [{k: (v[i] if k in per_env else v) for k, v in settings.items()} for i in range(n)]
 
 
-class BallBeamVectorEnv(VectorEnv):
+class BallBeamVectorEnv(SimulationSettings, VectorEnv):
     """``num_envs`` copies of ``BallBeam-v0`` advanced together, the state held in arrays.
 
     Row i behaves exactly like a :class:`~ballbeam_gym.env.BallBeamEnv` built with the same
@@ -128,39 +127,11 @@ class BallBeamVectorEnv(VectorEnv):
             ) from None
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
-        self.params = BallBeamParams() if params is None else params
-        if not isinstance(self.params, BallBeamParams):
-            raise ValueError(f"params must be a BallBeamParams, got {type(self.params).__name__}")
-        self.model = model
-        self._model = model_code(model)
-        if (
-            isinstance(frame_skip, bool)
-            or not isinstance(frame_skip, (int, np.integer))
-            or frame_skip < 1
-        ):
-            raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
-        self.frame_skip = int(frame_skip)
-        if not (math.isfinite(episode_seconds) and episode_seconds >= self.dt):
-            raise ValueError(
-                f"episode_seconds must be a finite number >= dt = {self.dt} s, got {episode_seconds!r}"
-            )
-        self.episode_seconds = float(episode_seconds)
-        self._horizon_ticks = round(self.episode_seconds / DT_INTERNAL)
-        if not (math.isfinite(omega) and omega > 0.0):
-            raise ValueError(f"omega must be a finite number > 0 rad/s, got {omega!r}")
-        self.omega = float(omega)
-        if uncertainty is not None and not callable(uncertainty):
-            raise ValueError(
-                f"uncertainty must be None or a callable f(t, x, u), got {uncertainty!r}"
-            )
-        self.uncertainty = uncertainty
-        self.reward_weights = RewardWeights() if reward_weights is None else reward_weights
-        self._w = self.reward_weights.as_tuple()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"unknown render_mode {render_mode!r}; valid modes are {self.metadata['render_modes']}"
-            )
-        self.render_mode = render_mode
+        self._configure(
+            params=params, model=model, frame_skip=frame_skip, episode_seconds=episode_seconds,
+            omega=omega, uncertainty=uncertainty, reward_weights=reward_weights,
+            render_mode=render_mode,
+        )  # fmt: skip
         self.backend = resolve_backend(backend)
         if uncertainty is not None:
             self.backend = "python"
@@ -207,11 +178,6 @@ class BallBeamVectorEnv(VectorEnv):
         self._renderer: Any = None
 
     # --- properties -------------------------------------------------------------------------------
-    @property
-    def dt(self) -> float:
-        """Control period (s): ``frame_skip * 0.001``."""
-        return self.frame_skip * DT_INTERNAL
-
     @property
     def t(self) -> np.ndarray:
         """Simulated time since each row's reset (s)."""

@@ -81,6 +81,8 @@ class RigSensors(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         encoder_cpr: encoder counts per motor revolution, >= 1.
         velocity_cutoff_hz: cut-off frequencies (Hz) of the low-pass filters of the ball and the beam
             velocity estimates.
+        velocity_estimation: estimate x2 and x4 from the measurements (the rig); ``False`` passes the
+            env's true velocities through (to study the other elements alone).
 
     Example:
         >>> env = RigSensors(gym.make("BallBeam-v0", case=1), adc_bits=10)
@@ -95,11 +97,12 @@ class RigSensors(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         position_noise_std: float = 5e-4,
         encoder_cpr: int = 2000,
         velocity_cutoff_hz: tuple[float, float] = (25.0, 50.0),
+        velocity_estimation: bool = True,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, adc_bits=adc_bits, position_range=position_range, noise=noise,
             position_noise_std=position_noise_std, encoder_cpr=encoder_cpr,
-            velocity_cutoff_hz=velocity_cutoff_hz,
+            velocity_cutoff_hz=velocity_cutoff_hz, velocity_estimation=velocity_estimation,
         )  # fmt: skip
         gym.ObservationWrapper.__init__(self, env)
         params = env.unwrapped.params
@@ -116,6 +119,7 @@ class RigSensors(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
             "position_noise_std", position_noise_std, 0.0, strict=False
         )
         self.encoder_cpr = _check_int("encoder_cpr", encoder_cpr, 1)
+        self.velocity_estimation = bool(velocity_estimation)
         cutoffs = tuple(velocity_cutoff_hz)
         if len(cutoffs) != 2:
             raise ValueError(
@@ -169,8 +173,10 @@ class RigSensors(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
         """Measured ``[x1, x2, x3, x4, y_d]`` from the true observation."""
-        x1, _, x3, _, y_d = observation.tolist()
+        x1, x2, x3, x4, y_d = observation.tolist()
         p, a = self.measure_position(x1), self.measure_angle(x3)
+        if not self.velocity_estimation:
+            return np.array((p, x2, a, x4, y_d), dtype=np.float32)
         if self._previous is not None:
             for i, (now, before) in enumerate(((p, self._previous[0]), (a, self._previous[1]))):
                 raw = (now - before) / self._dt
@@ -250,7 +256,13 @@ class RigWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         >>> env = RigWrapper(gym.make("BallBeam-v0", case=1))
     """
 
-    _SENSOR_KEYS = ("position_range", "position_noise_std", "encoder_cpr", "velocity_cutoff_hz")
+    _SENSOR_KEYS = (
+        "position_range",
+        "position_noise_std",
+        "encoder_cpr",
+        "velocity_cutoff_hz",
+        "velocity_estimation",
+    )
     _ACTUATOR_KEYS = ("dead_zone",)
 
     def __init__(

@@ -23,19 +23,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import agents
-from ballbeam_gym.experiments import SweepRanges, success_grid, sweep, sweep_episodes, write_csv
-from ballbeam_gym.plots import success_heatmap
-
-KEYS = (
-    "ball_mass",
-    "ball_radius",
-    "x1",
-    "x2",
-    "x3",
-    "target",
-    "disturbance_start",
-    "disturbance_impulse",
+from ballbeam_gym.experiments import (
+    EPISODE_KEYS,
+    SweepRanges,
+    success_grid,
+    sweep,
+    sweep_episodes,
+    write_csv,
 )
+from ballbeam_gym.plots import success_heatmap
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -77,7 +73,14 @@ def main(argv: list[str] | None = None) -> int:
     write_csv(
         rows,
         out / "sweep.csv",
-        ("controller", *KEYS, "success", "terminated", "final_error_m", "steady_state_error_m"),
+        (
+            "controller",
+            *EPISODE_KEYS,
+            "success",
+            "terminated",
+            "final_error_m",
+            "steady_state_error_m",
+        ),
     )
     mass_edges = np.linspace(*ranges.ball_mass, 5)
     impulse_edges = np.linspace(*ranges.disturbance_impulse, 5)

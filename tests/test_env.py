@@ -161,7 +161,8 @@ def test_beam_driven_into_its_stop_stays_finite():
         assert np.isfinite(obs).all() and np.isfinite(env.unwrapped.state).all()
     assert hit and env.unwrapped.state[2] == P.x3_stop and env.unwrapped.state[3] == 0.0
     x1 = env.unwrapped.state[0]
-    assert reward == pytest.approx(math.exp(-abs(x1 - 0.2) / 0.05) - 0.01 - 0.5)  # stop penalty
+    tracking = 0.5 * math.exp(-abs(x1 - 0.2) / 0.05) + 0.5 * math.exp(-abs(x1 - 0.2) / 0.005)
+    assert reward == pytest.approx(tracking - 0.01 - 0.5)  # the stop penalty
     # ... and the motor can drive it off the stop again (the supply beats the weights there).
     for _ in range(100):
         env.step(np.array([0.0], dtype=np.float32))
