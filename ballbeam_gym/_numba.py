@@ -95,7 +95,7 @@ def _step_rows(
             c.A[i], c.J0[i], c.m_B[i], c.C[i], c.D[i], c.E[i], c.F[i], c.G[i], c.g[i], c.l[i],
             c.l_over_d[i], c.inv_m_eff[i],
         )  # fmt: skip
-        x1, x2, x3, x4 = integrator.integrate(
+        x1, x2, x3, x4, stop_ticks = integrator.integrate(
             model, x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
             (start[i], end[i], force[i]), ci, omega, h, x3_stop, None,
         )  # fmt: skip
@@ -105,7 +105,7 @@ def _step_rows(
         x[3, i] = x4
         tick[i] += n_ticks
         r, terminated, truncated, on_stop = transition.step_outcome(
-            x1, x3, target[i], u[i], tick[i], horizon_ticks, l, x3_stop, u_max, w
+            x1, stop_ticks / n_ticks, target[i], u[i], tick[i], horizon_ticks, l, u_max, w
         )
         rewards[i] = r
         flags[0, i] = terminated

@@ -161,9 +161,10 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    ``r = 0.5 exp(-|e| / 0.05 m) + 0.5 exp(-|e| / 0.005 m) - 0.01 (u / u_max)^2 - 0.5 [beam on a stop]``
-    per step with ``e = x1 - y_d``, in ``[-0.51, 1]``, and -100 on the step where the ball leaves the
-    beam (:mod:`ballbeam_gym.transition`; weights by ``reward_weights``).
+    ``r = 0.5 exp(-|e| / 0.05 m) + 0.5 exp(-|e| / 0.005 m) - 0.01 (u / u_max)^2 - 2 s``
+    per step with ``e = x1 - y_d`` and s the fraction of the step the beam spent on a stop, in
+    ``[-2.01, 1]``, and -100 on the step where the ball leaves the beam
+    (:mod:`ballbeam_gym.transition`; weights by ``reward_weights``).
 
     ## Starting State
 
@@ -304,7 +305,8 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
 
         Returns:
             ``(observation, reward, terminated, truncated, info)``; ``info`` has ``"t"`` (s),
-            ``"voltage"`` (the applied, clipped voltage, V), ``"beam_on_stop"`` and
+            ``"voltage"`` (the applied, clipped voltage, V), ``"beam_on_stop"`` (the beam touched or
+            rested on a stop during the step) and
             ``"termination"`` (``"ball_off_beam"`` or ``None``).
 
         Raises:
@@ -314,7 +316,7 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
         if self._x is None or self.scenario is None:
             raise RuntimeError("call reset() before step()")
         u = self._voltage(action)
-        x1, x2, x3, x4 = self._integrate(
+        x1, x2, x3, x4, stop_ticks = self._integrate(
             self._model, *self._x, u, self._tick, self.frame_skip, self._disturbance, self._c,
             self.omega, DT_INTERNAL, self.params.x3_stop, self.uncertainty,
         )  # fmt: skip
@@ -322,8 +324,8 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
         self._tick += self.frame_skip
         params = self.params
         r, off_beam, truncated, on_stop = step_outcome(
-            x1, x3, self.scenario.target, u, self._tick, self._horizon_ticks, params.l,
-            params.x3_stop, params.u_max, self._w,
+            x1, stop_ticks / self.frame_skip, self.scenario.target, u, self._tick,
+            self._horizon_ticks, params.l, params.u_max, self._w,
         )  # fmt: skip
         info = {
             "t": self._tick * DT_INTERNAL,

@@ -230,7 +230,7 @@ def integrate(
     h: float,
     x3_stop: float,
     uncertainty: Uncertainty | None = None,
-) -> tuple[Any, Any, Any, Any]:
+) -> tuple[Any, Any, Any, Any, Any]:
     """Advance over one control period of ``n_ticks`` RK4 steps with the voltage held.
 
     Args:
@@ -251,11 +251,13 @@ def integrate(
             start of each internal step; ``None`` for none.
 
     Returns:
-        ``(x1, x2, x3, x4)`` at the end of the period.
+        ``(x1, x2, x3, x4, stop_ticks)``: the state at the end of the period and the number of
+        internal steps that ended with the beam on a stop.
     """
     start, end, force = disturbance
     zero = 0.0 * x1
     df = (zero, zero, zero, zero)
+    stop_ticks = 0 * tick
     for k in range(n_ticks):
         tk = tick + k
         tau_B = xp.where((tk >= start) & (tk < end), force, 0.0)
@@ -263,4 +265,5 @@ def integrate(
             df = uncertainty(tk * h, (x1, x2, x3, x4), u)
         x1, x2, x3, x4 = rk4_step(model, x1, x2, x3, x4, u, tau_B, df, c, omega, h, x3_stop)
         x3, x4 = apply_stops(x3, x4, x3_stop)
-    return x1, x2, x3, x4
+        stop_ticks = stop_ticks + xp.where(abs(x3) >= x3_stop, 1, 0)
+    return x1, x2, x3, x4, stop_ticks

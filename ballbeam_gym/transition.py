@@ -6,14 +6,16 @@ three agree exactly.
 Reward, per step, with e = x1 - y_d at the end of the step and u the applied voltage:
 
 ``r = (1 - w_p) exp(-|e| / position_scale) + w_p exp(-|e| / precision_scale)
-- voltage_weight (u / u_max)^2 - stop_penalty [beam on a stop]``
+- voltage_weight (u / u_max)^2 - stop_penalty * (fraction of the step on a stop)``
 
 and ``r = -termination_penalty`` on the step where the ball leaves the beam. Two scales: the wide
 term (5 cm) has a slope everywhere on the beam, so a far ball still feels the way home; the narrow
 one (5 mm, weight ``w_p = precision_weight = 0.5``) pays for the last millimetres, where the paper's
 2 % band (3.6 mm) lies. The tracking part is 1 on the setpoint, 0.90 at 1 mm, 0.71 at 3.6 mm, 0.34
-at 2 cm and 0.07 at 0.1 m. With the defaults every step's reward lies in ``[-0.51, 1]`` and the
-terminal one is -100.
+at 2 cm and 0.07 at 0.1 m. A step spent entirely on a stop costs 2, more than the best tracking
+earns, so a policy gains nothing by slamming the beam onto its stops (the fraction counts the 1 ms
+internal steps, so a touch within a coarse control period is charged too). With the defaults every
+step's reward lies in ``[-2.01, 1]`` and the terminal one is -100.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ class RewardWeights:
     precision_scale: float = 0.005
     precision_weight: float = 0.5
     voltage_weight: float = 0.01
-    stop_penalty: float = 0.5
+    stop_penalty: float = 2.0
     termination_penalty: float = 100.0
 
     def __post_init__(self) -> None:
@@ -81,7 +83,7 @@ def reward(
     x1: Any,
     target: Any,
     u: Any,
-    on_stop: Any,
+    stop_fraction: Any,
     off_beam: Any,
     u_max: float,
     w: tuple[float, float, float, float, float, float],
@@ -92,7 +94,7 @@ def reward(
         x1: ball position at the end of the step (m).
         target: setpoint y_d (m).
         u: applied voltage (V).
-        on_stop: whether the beam rests on a stop at the end of the step.
+        stop_fraction: the fraction of the step's 1 ms internal steps that ended on a stop.
         off_beam: whether the ball has left the beam (the episode terminates).
         u_max: supply limit (V).
         w: :meth:`RewardWeights.as_tuple`.
@@ -114,19 +116,18 @@ def reward(
         -e / precision_scale
     )
     r = r - voltage_weight * un * un
-    r = r - xp.where(on_stop, stop_penalty, 0.0)
+    r = r - stop_penalty * stop_fraction
     return xp.where(off_beam, -termination_penalty, r)
 
 
 def step_outcome(
     x1: Any,
-    x3: Any,
+    stop_fraction: Any,
     target: Any,
     u: Any,
     tick: Any,
     horizon_ticks: int,
     l: float,  # noqa: E741
-    x3_stop: float,
     u_max: float,
     w: tuple[float, float, float, float, float, float],
 ) -> tuple[Any, Any, Any, Any]:
@@ -134,24 +135,24 @@ def step_outcome(
 
     Args:
         x1: ball position (m).
-        x3: beam angle (rad).
+        stop_fraction: fraction of the period's internal steps that ended on a stop.
         target: setpoint y_d (m).
         u: applied voltage (V).
         tick: internal steps since reset.
         horizon_ticks: the episode's length in internal steps.
         l: beam length (m).
-        x3_stop: stop angle (rad).
         u_max: supply limit (V).
         w: :meth:`RewardWeights.as_tuple`.
 
     Returns:
         ``(reward, terminated, truncated, on_stop)``: terminated when the ball is off the beam,
-        truncated when the time is up and the ball still on the beam.
+        truncated when the time is up and the ball still on the beam, on_stop when the beam touched
+        or rested on a stop during the period.
     """
     terminated = (x1 < 0.0) | (x1 > l)
-    on_stop = abs(x3) >= x3_stop
     truncated = (terminated ^ True) & (tick >= horizon_ticks)
-    return reward(x1, target, u, on_stop, terminated, u_max, w), terminated, truncated, on_stop
+    r = reward(x1, target, u, stop_fraction, terminated, u_max, w)
+    return r, terminated, truncated, stop_fraction > 0.0
 
 
 def observation(

@@ -369,15 +369,15 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
                 obs, rewards, flags,
             )  # fmt: skip
             return obs, rewards, flags[0], flags[1], flags[2]
-        x[0], x[1], x[2], x[3] = integrate(
+        x[0], x[1], x[2], x[3], stop_ticks = integrate(
             self._model, x[0], x[1], x[2], x[3], u, self._tick, self.frame_skip,
             (self._dist_start, self._dist_end, self._dist_force), c, self.omega,
             DT_INTERNAL, p.x3_stop, self.uncertainty,
         )  # fmt: skip
         self._tick += self.frame_skip
         rewards, terminated, truncated, on_stop = step_outcome(
-            x[0], x[2], self._target, u, self._tick, self._horizon_ticks, p.l, p.x3_stop,
-            p.u_max, self._w,
+            x[0], stop_ticks / self.frame_skip, self._target, u, self._tick, self._horizon_ticks,
+            p.l, p.u_max, self._w,
         )  # fmt: skip
         return self._observations(), rewards, terminated, truncated, on_stop
 

@@ -79,7 +79,7 @@ def test_equilibrium_voltage_holds_a_ball_at_rest():
     assert u == pytest.approx(2.1437, abs=1e-4)
     state = (0.2, 0.0, 0.0, 0.0)
     for tick in range(2000):
-        state = integrate(NOMINAL, *state, u, tick, 1, (0, 0, 0.0), C, 0.6, 1e-3, STOP)
+        *state, _ = integrate(NOMINAL, *state, u, tick, 1, (0, 0, 0.0), C, 0.6, 1e-3, STOP)
     assert_allclose(state, (0.2, 0.0, 0.0, 0.0), atol=1e-9)
 
 
@@ -98,7 +98,7 @@ def test_energy_is_conserved_without_motor():
     e0 = _energy(x, P)
     energies, angles = [], []
     for tick in range(100):
-        x = integrate(NOMINAL, *x, 0.0, tick, 1, (0, 0, 0.0), c, 0.6, 1e-3, STOP)
+        *x, _ = integrate(NOMINAL, *x, 0.0, tick, 1, (0, 0, 0.0), c, 0.6, 1e-3, STOP)
         energies.append(_energy(x, P))
         angles.append(x[2])
     assert max(np.abs(angles)) < STOP  # never touched a stop
@@ -108,7 +108,7 @@ def test_energy_is_conserved_without_motor():
     wrong = c._replace(A=1.0 / (1.0 + P.J_b / (P.m_B * P.R**2)))
     x = (0.1, 0.3, -0.09, 2.0)
     for tick in range(100):
-        x = integrate(NOMINAL, *x, 0.0, tick, 1, (0, 0, 0.0), wrong, 0.6, 1e-3, STOP)
+        *x, _ = integrate(NOMINAL, *x, 0.0, tick, 1, (0, 0, 0.0), wrong, 0.6, 1e-3, STOP)
     assert abs(_energy(x, P) - e0) > 1e-4 * abs(e0)
 
 

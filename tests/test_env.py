@@ -162,7 +162,7 @@ def test_beam_driven_into_its_stop_stays_finite():
     assert hit and env.unwrapped.state[2] == P.x3_stop and env.unwrapped.state[3] == 0.0
     x1 = env.unwrapped.state[0]
     tracking = 0.5 * math.exp(-abs(x1 - 0.2) / 0.05) + 0.5 * math.exp(-abs(x1 - 0.2) / 0.005)
-    assert reward == pytest.approx(tracking - 0.01 - 0.5)  # the stop penalty
+    assert reward == pytest.approx(tracking - 0.01 - 2.0)  # a whole step on the stop
     # ... and the motor can drive it off the stop again (the supply beats the weights there).
     for _ in range(100):
         env.step(np.array([0.0], dtype=np.float32))
@@ -293,7 +293,7 @@ def test_reward_is_bounded_and_peaks_on_the_setpoint():
     env = make(x0=[0.39, 0, 0, 0], target=0.05)
     env.reset(seed=0)
     _, r, *_ = env.step(np.array([-12.0], dtype=np.float32))
-    assert -0.51 <= r < 0.1
+    assert -2.01 <= r < 0.1
 
 
 def test_fuzzy_model_with_injected_uncertainty():
@@ -376,3 +376,14 @@ def test_observation_table_matches_the_space():
 def test_cases_table():
     assert sorted(CASES) == [1, 2, 3, 4]
     assert ballbeam_gym.CASES[4].disturbance == Pulse(start=10.0, duration=0.1, magnitude=0.03)
+
+
+def test_a_touch_of_a_stop_within_a_coarse_period_is_charged():
+    env = make(frame_skip=20, x0=[0.2, 0.0, 0.093, 1.0])
+    env.reset(seed=0)
+    _, r, _, _, info = env.step(np.array([-12.0], dtype=np.float32))
+    x1, _, x3, _ = env.unwrapped.state
+    assert x3 < P.x3_stop and info["beam_on_stop"]  # it touched the stop and came off it
+    tracking = 0.5 * math.exp(-abs(x1 - 0.2) / 0.05) + 0.5 * math.exp(-abs(x1 - 0.2) / 0.005)
+    penalty = tracking - 0.01 - r
+    assert 0.0 < penalty < 2.0 and penalty == pytest.approx(2.0 * round(penalty / 2.0 * 20) / 20)

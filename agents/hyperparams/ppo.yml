@@ -15,6 +15,7 @@ BallBeam-v0:
   vf_coef: 0.5
   max_grad_norm: 0.5
   use_sde: false
+  eval_freq: 100000
   policy_kwargs:
     net_arch: [128, 128]
     log_std_init: -1.0

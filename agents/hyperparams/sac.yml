@@ -1,7 +1,8 @@
 # Stable-Baselines3 SAC on BallBeam-v0, in the RL Zoo's layout (one block per env id).
 # env_kwargs go to ballbeam_gym's BallBeamVectorEnv; the rest to SAC (policy_kwargs to the policy).
+# The agent acts every 20 ms (frame_skip 20) and holds its voltage over the env's 1 ms steps.
 BallBeam-v0:
-  n_timesteps: 200000
+  n_timesteps: 300000
   policy: MlpPolicy
   n_envs: 8
   learning_rate: 0.0003
@@ -11,17 +12,15 @@ BallBeam-v0:
   gamma: 0.99
   tau: 0.005
   train_freq: 1
-  gradient_steps: 8
+  gradient_steps: 4        # per vector step of 8 transitions: one update per two samples
   ent_coef: auto
+  eval_freq: 25000
   policy_kwargs:
-    net_arch: [256, 256]
+    net_arch: [128, 128]
   env_kwargs:
     frame_skip: 20
-    randomize_ball: true
-    ball_mass_range: [0.018, 0.032]
-    ball_radius_range: [0.008, 0.010]
-    target: random
-    target_range: [0.1, 0.3]
+    randomize_ball: true                 # m_B in [0.018, 0.032] kg, R in [0.008, 0.010] m
+    target: random                       # y_d in [0.1, 0.3] m
     x0_low: [0.02, -0.1, -0.09, -0.3]
     x0_high: [0.38, 0.1, 0.09, 0.3]
-    disturbance: random
+    disturbance: random                  # RandomPulse: half the episodes, up to 0.04 N for 0.05-0.2 s

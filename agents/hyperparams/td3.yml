@@ -17,6 +17,7 @@ BallBeam-v0:
   target_noise_clip: 0.3
   noise_type: normal      # exploration noise on the normalised action, as in the RL Zoo
   noise_std: 0.1
+  eval_freq: 25000
   policy_kwargs:
     net_arch: [128, 128]
   env_kwargs:
