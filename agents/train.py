@@ -120,8 +120,9 @@ def make_envs(n_envs: int, env_kwargs: dict[str, Any], seed: int) -> tuple[VecEn
     train_env.seed(seed)
     eval_kwargs = {"frame_skip": env_kwargs.get("frame_skip", 1), **EVAL_EPISODES}
     eval_kwargs["x0"] = np.array(eval_kwargs["x0"], dtype=np.float64)
-    if "params" in env_kwargs:
-        eval_kwargs["params"] = env_kwargs["params"]
+    for key in ("params", "reward_weights"):  # evaluate on the plant and the reward it trains on
+        if key in env_kwargs:
+            eval_kwargs[key] = env_kwargs[key]
     eval_env = VecMonitor(
         FeatureVecEnv(SB3VecEnv.make(len(EVAL_EPISODES["target"]), **eval_kwargs))
     )

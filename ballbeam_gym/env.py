@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
@@ -88,7 +88,7 @@ class SimulationSettings:
         episode_seconds: float,
         omega: float,
         uncertainty: Uncertainty | None,
-        reward_weights: RewardWeights | None,
+        reward_weights: RewardWeights | Mapping[str, float] | None,
         render_mode: str | None,
     ) -> None:
         """Validate and store the shared arguments (see :class:`BallBeamEnv`'s table)."""
@@ -118,7 +118,7 @@ class SimulationSettings:
                 f"uncertainty must be None or a callable f(t, x, u), got {uncertainty!r}"
             )
         self.uncertainty = uncertainty
-        self.reward_weights = RewardWeights() if reward_weights is None else reward_weights
+        self.reward_weights = RewardWeights.resolve(reward_weights)
         self._w = self.reward_weights.as_tuple()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -201,7 +201,7 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
     | ``omega``           | float                 | 0.6            | T-S sector bound on \|x4\| (rad/s), ``model="fuzzy"`` |
     | ``uncertainty``     | callable or None      | None           | ``f(t, x, u) -> (df1, df2, df3, df4)`` added to x' (27) |
     | ``episode_seconds`` | float                 | 20.0           | truncation time (s) |
-    | ``reward_weights``  | RewardWeights         | defaults       | see Rewards |
+    | ``reward_weights``  | RewardWeights or dict | defaults       | see Rewards; a dict sets some fields |
     | ``backend``         | str                   | ``"auto"``     | ``"numba"`` when installed, else ``"python"``; same results |
     | ``render_mode``     | str or None           | None           | ``"rgb_array"`` or ``"human"`` |
 
@@ -232,7 +232,7 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
         omega: float = OMEGA,
         uncertainty: Uncertainty | None = None,
         episode_seconds: float = 20.0,
-        reward_weights: RewardWeights | None = None,
+        reward_weights: RewardWeights | Mapping[str, float] | None = None,
         backend: str = "auto",
         render_mode: str | None = None,
     ) -> None:

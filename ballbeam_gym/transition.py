@@ -21,7 +21,8 @@ step's reward lies in ``[-2.01, 1]`` and the terminal one is -100.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
 from typing import Any
 
 from . import _xp as xp
@@ -66,6 +67,27 @@ class RewardWeights:
                 raise ValueError(
                     f"RewardWeights.{name} must be a finite number >= 0, got {value!r}"
                 )
+
+    @classmethod
+    def resolve(cls, weights: RewardWeights | Mapping[str, float] | None) -> RewardWeights:
+        """Weights from ``None`` (the defaults), a :class:`RewardWeights`, or a mapping of some fields.
+
+        Raises:
+            ValueError: for a mapping with other keys, or invalid values.
+        """
+        if weights is None:
+            return cls()
+        if isinstance(weights, cls):
+            return weights
+        if isinstance(weights, Mapping):
+            names = [f.name for f in fields(cls)]
+            unknown = set(weights) - set(names)
+            if unknown:
+                raise ValueError(f"unknown reward weight(s) {sorted(unknown)}; valid are {names}")
+            return cls(**{k: float(v) for k, v in weights.items()})
+        raise ValueError(
+            f"reward_weights must be None, a RewardWeights or a mapping, got {weights!r}"
+        )
 
     def as_tuple(self) -> tuple[float, float, float, float, float, float]:
         """The weights in field order, the form :func:`reward` takes."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -107,7 +107,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         omega: float = OMEGA,
         uncertainty: Uncertainty | None = None,
         episode_seconds: float = 20.0,
-        reward_weights: RewardWeights | None = None,
+        reward_weights: RewardWeights | Mapping[str, float] | None = None,
         backend: str = "auto",
         render_mode: str | None = None,
     ) -> None:

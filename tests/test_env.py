@@ -387,3 +387,13 @@ def test_a_touch_of_a_stop_within_a_coarse_period_is_charged():
     tracking = 0.5 * math.exp(-abs(x1 - 0.2) / 0.05) + 0.5 * math.exp(-abs(x1 - 0.2) / 0.005)
     penalty = tracking - 0.01 - r
     assert 0.0 < penalty < 2.0 and penalty == pytest.approx(2.0 * round(penalty / 2.0 * 20) / 20)
+
+
+def test_reward_weights_from_a_mapping():
+    env = make(reward_weights={"stop_penalty": 10.0}, x0=[0.2, 0, P.x3_stop, 0])
+    assert env.unwrapped.reward_weights == RewardWeights(stop_penalty=10.0)
+    env.reset(seed=0)
+    _, r, *_ = env.step(np.array([12.0], dtype=np.float32))
+    assert r < -8.0
+    with pytest.raises(ValueError, match=r"unknown reward weight\(s\) \['stop'\]; valid are"):
+        make(reward_weights={"stop": 1.0})
