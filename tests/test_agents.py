@@ -125,9 +125,9 @@ def test_missing_and_corrupt_files_give_clear_errors(tmp_path, monkeypatch):
         PolicyFileError, match=r"sac\.npz .* corrupt .*python -m agents.train --algo sac"
     ):
         agents.load("sac")
-    (shipped / "td3.npz").unlink()
-    with pytest.raises(PolicyFileError, match=r"td3\.npz is missing\. Retrain it with"):
-        agents.load("td3")
+    (shipped / "ppo.npz").unlink()
+    with pytest.raises(PolicyFileError, match=r"ppo\.npz is missing\. Retrain it with .*--algo ppo"):
+        agents.load("ppo")
 
 
 def test_learned_policy_validates_its_weights():
