@@ -67,7 +67,7 @@ def test_training_is_reproducible_with_a_seed(tmp_path):
 
 
 def test_shipped_agents_are_listed():
-    assert set(agents.available()) >= {"ppo", "sac"}  # at least PPO and SAC (issue 5)
+    assert set(agents.available()) == {"ppo", "sac", "td3"}
     assert agents.policy_names()[:4] == ["dsc", "tsfadsc", "smc", "lqr"]
 
 
