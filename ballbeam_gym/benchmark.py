@@ -145,7 +145,7 @@ def vector_throughput(
 
     Args:
         num_envs: rows.
-        steps: vector steps per repeat (default: about 2 million env-steps, at least 50).
+        steps: vector steps per repeat (default: as many as take about 0.5 s, at least 20).
         repeats: repeats; the median is reported.
         backend: ``"auto"``, ``"python"`` (the NumPy path for arrays) or ``"numba"``.
         seed: seed of the env and of the actions.
@@ -157,12 +157,13 @@ def vector_throughput(
     venv.reset(seed=seed)
     rng = np.random.default_rng(seed)
     actions = [rng.uniform(-12.0, 12.0, size=(num_envs, 1)) for _ in range(64)]
-    for k in range(20):  # warm-up, compiles the kernel
+    for k in range(20):  # warm-up: compiles the kernels
         venv.step(actions[k % 64])
-    steps = steps or max(50, 2_000_000 // num_envs)
     counter = iter(range(10**12))
 
     def step() -> None:
         venv.step(actions[next(counter) % 64])
 
+    if steps is None:  # about half a second per repeat
+        steps = max(20, round(0.5 / time_per_call(step, 20, 1)))
     return num_envs / time_per_call(step, steps, repeats)

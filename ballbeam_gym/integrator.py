@@ -265,5 +265,5 @@ def integrate(
             df = uncertainty(tk * h, (x1, x2, x3, x4), u)
         x1, x2, x3, x4 = rk4_step(model, x1, x2, x3, x4, u, tau_B, df, c, omega, h, x3_stop)
         x3, x4 = apply_stops(x3, x4, x3_stop)
-        stop_ticks = stop_ticks + xp.where(abs(x3) >= x3_stop, 1, 0)
+        stop_ticks = stop_ticks + (abs(x3) >= x3_stop)
     return x1, x2, x3, x4, stop_ticks
