@@ -182,7 +182,7 @@ class SweepRanges:
     x3: tuple[float, float] = (-0.08, 0.08)
     target: tuple[float, float] = (0.1, 0.3)
     disturbance_start: tuple[float, float] = (5.0, 12.0)
-    disturbance_impulse: tuple[float, float] = (0.0, 0.009)
+    disturbance_impulse: tuple[float, float] = (0.0, 0.016)
     disturbance_duration: float = 0.1
 
 

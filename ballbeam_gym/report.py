@@ -174,6 +174,20 @@ EXPLANATIONS: dict[str, str] = {
         "model we tried brings |f| near 1 in case 2 with these gains. The paper's Fig. 12 cannot be "
         "derived from its own model and gains; it may reflect other gains or a different f."
     ),
+    "case4-fastest": (
+        "The paper gives neither the SMC's equations nor the disturbance's size, so both are this "
+        "project's choices (controllers.SMC, ballbeam_gym.disturbances.CASE4_DISTURBANCE) and the "
+        "ranking holds for them only. The SMC's sliding poles (-3 rad/s) were chosen so that it "
+        "balances every case, not for speed. The learned agents in the tables below recover faster "
+        "than all three classical controllers."
+    ),
+    "case4-overshoot": (
+        "The margin over SMC is small and rests on the same two choices as the recovery time: the "
+        "SMC's tuning and the pulse's size."
+    ),
+    "rig-case4-overshoot": (
+        "As in simulation: a small margin over SMC, resting on this project's SMC and pulse."
+    ),
 }
 
 
