@@ -53,6 +53,9 @@ X4_MAX = 10.0
 DEFAULT_TARGET = 0.2
 #: Keys a ``reset(options=...)`` may hold.
 RESET_OPTIONS = ("case", "x0", "ball", "target", "disturbance")
+_RESET_OPTION_SET = frozenset(RESET_OPTIONS)
+_NO_OPTIONS: Mapping[str, Any] = {}
+_NO_DISTURBANCE = NoDisturbance()
 
 
 @dataclass(frozen=True)
@@ -206,6 +209,7 @@ class ScenarioConfig:
         target_range: Sequence[float] = (0.1, 0.3),
     ) -> None:
         self.params = params
+        self._params_ball = params.ball
         self.case = None if case is None else _case(case).number
         self.x0 = None if x0 is None else validate_x0(x0, params)
         self.ball = None if ball is None else resolve_ball(ball)
@@ -240,8 +244,8 @@ class ScenarioConfig:
         Raises:
             ValueError: for an unknown option key or an invalid value; nothing is drawn then.
         """
-        options = {} if options is None else options
-        unknown = set(options) - set(RESET_OPTIONS)
+        options = _NO_OPTIONS if options is None else options
+        unknown = options.keys() - _RESET_OPTION_SET
         if unknown:
             raise ValueError(
                 f"unknown reset option(s) {sorted(unknown)}; valid options are {list(RESET_OPTIONS)}"
@@ -267,11 +271,7 @@ class ScenarioConfig:
 
         the_case = CASES[case] if case is not None else None
         if x0 is None:
-            x0 = (
-                the_case.x0
-                if the_case
-                else tuple(float(v) for v in rng.uniform(self.x0_low, self.x0_high))
-            )
+            x0 = the_case.x0 if the_case else tuple(rng.uniform(self.x0_low, self.x0_high).tolist())
         if ball is None:
             if the_case:
                 ball = the_case.ball
@@ -282,11 +282,11 @@ class ScenarioConfig:
                 )
                 ball = Ball.from_mass_radius(float(mass), float(radius))
             else:
-                ball = params.ball
+                ball = self._params_ball
         if target_is_random:
             target = float(rng.uniform(*self.target_range))
         if disturbance is None:
-            disturbance = the_case.disturbance if the_case else NoDisturbance()
+            disturbance = the_case.disturbance if the_case else _NO_DISTURBANCE
         if isinstance(disturbance, RandomPulse):
             disturbance = disturbance.sample(rng)
         return Scenario(x0=x0, ball=ball, target=target, disturbance=disturbance, case=case)  # type: ignore[arg-type]

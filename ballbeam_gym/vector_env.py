@@ -173,6 +173,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         base = self.params.coefficients()
         self._c = Coefficients(*(np.full(n, float(v)) for v in base))
         self._scenarios: list[Scenario | None] = [None] * n
+        self._row_ball: list[Any] = [self.params.ball] * n  # the ball each row's coefficients hold
         self._done = np.zeros(n, dtype=bool)
         self._started = False
         self._renderer: Any = None
@@ -387,10 +388,12 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         self._tick[i] = 0
         self._target[i] = scenario.target
         self._dist_start[i], self._dist_end[i], self._dist_force[i] = scenario.disturbance.ticks()
-        for column, value in zip(
-            self._c, ball_coefficients(self.params, scenario.ball), strict=True
-        ):
-            column[i] = value
+        if scenario.ball is not self._row_ball[i]:  # the same ball object: same coefficients
+            for column, value in zip(
+                self._c, ball_coefficients(self.params, scenario.ball), strict=True
+            ):
+                column[i] = value
+            self._row_ball[i] = scenario.ball
 
     def _observations(self, rows: Any = slice(None)) -> np.ndarray:
         x = self._x[:, rows]

@@ -126,7 +126,9 @@ def test_missing_and_corrupt_files_give_clear_errors(tmp_path, monkeypatch):
     ):
         agents.load("sac")
     (shipped / "ppo.npz").unlink()
-    with pytest.raises(PolicyFileError, match=r"ppo\.npz is missing\. Retrain it with .*--algo ppo"):
+    with pytest.raises(
+        PolicyFileError, match=r"ppo\.npz is missing\. Retrain it with .*--algo ppo"
+    ):
         agents.load("ppo")
 
 
