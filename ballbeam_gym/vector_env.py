@@ -396,6 +396,15 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             self._row_ball[i] = scenario.ball
 
     def _observations(self, rows: Any = slice(None)) -> np.ndarray:
+        if isinstance(rows, np.ndarray) and len(rows) <= 8:  # a few autoreset rows: on floats
+            low, high = self._obs_low.tolist(), self._obs_high.tolist()
+            return np.array(
+                [
+                    observation(*self._x[:, i].tolist(), float(self._target[i]), low, high)
+                    for i in rows
+                ],
+                dtype=np.float32,
+            ).reshape(len(rows), 5)
         x = self._x[:, rows]
         columns = observation(
             x[0], x[1], x[2], x[3], self._target[rows], self._obs_low, self._obs_high
