@@ -203,17 +203,7 @@ def sweep_episodes(
     r = ranges or SweepRanges()
     rng = np.random.default_rng(seed)
     spec = asdict(r)
-    keys = (
-        "ball_mass",
-        "ball_radius",
-        "x1",
-        "x2",
-        "x3",
-        "target",
-        "disturbance_start",
-        "disturbance_impulse",
-    )
-    draws = {k: rng.uniform(*spec[k], size=n) for k in keys}
+    draws = {k: rng.uniform(*spec[k], size=n) for k in EPISODE_KEYS}
     signs = np.where(rng.random(n) < 0.5, 1.0, -1.0)
     draws["disturbance_impulse"] = draws["disturbance_impulse"] * signs
     return [{k: float(draws[k][i]) for k in EPISODE_KEYS} for i in range(n)]
