@@ -30,7 +30,6 @@ def _register() -> None:
         "sqrt": lambda x: lambda x: math.sqrt(x),
         "asin": lambda x: lambda x: math.asin(x),
         "exp": lambda x: lambda x: math.exp(x),
-        "tanh": lambda x: lambda x: math.tanh(x),
         "minimum": lambda a, b: lambda a, b: min(a, b),
         "maximum": lambda a, b: lambda a, b: max(a, b),
         "clip": lambda x, lo, hi: lambda x, lo, hi: min(max(x, lo), hi),

@@ -31,7 +31,6 @@ __all__ = [
     "sign",
     "sin",
     "sqrt",
-    "tanh",
     "where",
 ]
 
@@ -59,11 +58,6 @@ def asin(x: Any) -> Any:
 def exp(x: Any) -> Any:
     """Exponential, elementwise."""
     return math.exp(x) if isinstance(x, float) else np.exp(x)
-
-
-def tanh(x: Any) -> Any:
-    """Hyperbolic tangent, elementwise."""
-    return math.tanh(x) if isinstance(x, float) else np.tanh(x)
 
 
 def minimum(a: Any, b: Any) -> Any:

@@ -146,7 +146,7 @@ def rollout(
     if case is not None:
         opts["case"] = case
     obs, info = env.reset(seed=seed, options=opts or None)
-    times, states, inputs, observations, targets, stops, forces = [], [], [], [], [], [], []
+    times, states, inputs, observations, targets, stops = [], [], [], [], [], []
     diag: dict[str, list[float]] = {}
     state: Any = None
     start = np.array([True])
@@ -165,7 +165,6 @@ def rollout(
     while True:
         action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
         start = np.array([False])
-        forces.append(float(disturbance.force(base.t)))
         d = _diagnostics(policy, state)
         if d is not None:
             for key, value in d.items():
@@ -177,7 +176,6 @@ def rollout(
         if terminated or truncated:
             break
     inputs.append(u)
-    forces.append(float(disturbance.force(base.t)))
     for values in diag.values():
         values.append(values[-1])
     return Trajectory(
@@ -187,7 +185,7 @@ def rollout(
         observations=np.array(observations),
         target=np.array(targets),
         beam_on_stop=np.array(stops, dtype=bool),
-        disturbance=np.array(forces),
+        disturbance=np.asarray(disturbance.force(np.array(times)), dtype=np.float64),
         diagnostics={k: np.array(v) for k, v in diag.items()},
         terminated=bool(terminated),
         truncated=bool(truncated),
