@@ -24,5 +24,5 @@ BallBeam-v0:
     x0_low: [0.02, -0.1, -0.09, -0.3]
     x0_high: [0.38, 0.1, 0.09, 0.3]
     disturbance: random                  # RandomPulse: half the episodes, up to 0.04 N for 0.05-0.2 s
-    reward_weights:                      # trained on the env's reward with a 10x stop penalty:
+    reward_weights:                      # the env's reward, stop penalty 10 per step (default 2):
       stop_penalty: 10.0                 # touching a stop costs more than any faster transient earns
