@@ -397,3 +397,13 @@ def test_reward_weights_from_a_mapping():
     assert r < -8.0
     with pytest.raises(ValueError, match=r"unknown reward weight\(s\) \['stop'\]; valid are"):
         make(reward_weights={"stop": 1.0})
+
+
+def test_render_human_runs_headless():
+    pytest.importorskip("pygame")
+    env = make(render_mode="human", case=1, episode_seconds=0.1)  # SDL's dummy video driver (conftest)
+    env.reset(seed=0)
+    for _ in range(100):
+        env.step([2.1])
+    assert env.render() is None
+    env.close()
