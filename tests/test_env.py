@@ -401,7 +401,9 @@ def test_reward_weights_from_a_mapping():
 
 def test_render_human_runs_headless():
     pytest.importorskip("pygame")
-    env = make(render_mode="human", case=1, episode_seconds=0.1)  # SDL's dummy video driver (conftest)
+    env = make(
+        render_mode="human", case=1, episode_seconds=0.1
+    )  # SDL's dummy video driver (conftest)
     env.reset(seed=0)
     for _ in range(100):
         env.step([2.1])
