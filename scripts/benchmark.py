@@ -17,6 +17,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from tqdm import tqdm
+
 from ballbeam_gym.benchmark import (
     closed_loop_real_time_factor,
     env_step_vs_pendulum,
@@ -24,6 +26,12 @@ from ballbeam_gym.benchmark import (
     vector_throughput,
 )
 from controllers import DSC, LQR, SMC, TSFADSC
+
+
+def _bar(items, desc):
+    """A progress bar on stderr that leaves the tables on stdout clean."""
+    return tqdm(items, desc=desc, leave=False, file=sys.stderr)
+
 
 SECTIONS = ("env", "controllers", "vector")
 
@@ -38,7 +46,7 @@ def env_section(repeats: int) -> None:
     )
     print("| backend | BallBeam-v0 step (us) | Pendulum-v1 step (us) | ratio |")
     print("|---|---|---|---|")
-    for backend in backends():
+    for backend in _bar(backends(), "env"):
         r = env_step_vs_pendulum(backend=backend, repeats=repeats)
         print(
             f"| {backend} | {r['ballbeam_s'] * 1e6:.2f} | {r['pendulum_s'] * 1e6:.2f} | {r['ratio']:.2f} |"
@@ -54,7 +62,7 @@ def controllers_section(repeats: int) -> None:
     print(f"(one env step here: {env_us:.2f} us)")
     print("| controller | single (us) | single / env step | batch 1024 (us) | per row (us) |")
     print("|---|---|---|---|---|")
-    for cls in (DSC, TSFADSC, SMC, LQR):
+    for cls in _bar((DSC, TSFADSC, SMC, LQR), "predict"):
         single = predict_cost(cls(), 0, 5000, repeats) * 1e6
         batch = predict_cost(cls(), 1024, 200, repeats) * 1e6
         print(
@@ -66,7 +74,7 @@ def controllers_section(repeats: int) -> None:
     )
     print("| controller | single env (x real time) | 1024 envs batched (x real time, aggregate) |")
     print("|---|---|---|")
-    for cls in (DSC, TSFADSC, SMC, LQR):
+    for cls in _bar((DSC, TSFADSC, SMC, LQR), "closed loop"):
         single = closed_loop_real_time_factor(cls(), 1, repeats=max(1, repeats // 2))
         batched = closed_loop_real_time_factor(cls(), 1024, repeats=1)
         print(f"| {cls.__name__} | {single:.0f} | {batched:.0f} |")
@@ -87,7 +95,7 @@ def vector_section(repeats: int) -> None:
         + " | best / single env |"
     )
     print("|---|" + "---|" * (len(backends()) + 1))
-    for n in sizes:
+    for n in _bar(sizes, "vector"):
         rates = [vector_throughput(n, repeats=repeats, backend=b) for b in backends()]
         print(
             f"| {n} | "

@@ -16,6 +16,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
+from tqdm import tqdm
 
 from ballbeam_gym.evaluation import PAPER_BAND_M, metrics, rollout_batch
 from controllers import TSFADSC
@@ -36,7 +37,7 @@ def main() -> int:
         "| variant | case | balances | settling | ss error | ball left at | on stop | max abs(x3d) | first beyond stop |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
-    for label, kwargs in VARIANTS.items():
+    for label, kwargs in tqdm(VARIANTS.items(), desc="variants", leave=False, file=sys.stderr):
         ctrl = TSFADSC(**kwargs)
         for case, tr in zip(
             (1, 2, 3, 4), rollout_batch(ctrl, 4, options={"case": [1, 2, 3, 4]}), strict=True

@@ -16,6 +16,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import gymnasium as gym
+from tqdm import tqdm
 
 import agents
 from ballbeam_gym.evaluation import PAPER_BAND_M, metrics, rollout
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Case {args.case}; settling time (2 % band, 3.6 mm) / steady-state error / peak |u|\n")
     print("| rig element | " + " | ".join(args.controllers) + " |")
     print("|---|" + "---|" * len(args.controllers))
-    for label, change in EFFECTS:
+    for label, change in tqdm(EFFECTS, desc="rig elements", leave=False, file=sys.stderr):
         cells = []
         for name in args.controllers:
             env = gym.make("BallBeam-v0", case=args.case, disable_env_checker=True)
