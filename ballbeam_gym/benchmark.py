@@ -66,6 +66,7 @@ def env_step_vs_pendulum(
     env.reset(seed=0)
     params = env.params
     u = np.array([(params.E + params.F * 0.2) / params.C])
+    env.step(u)  # warm-up: compiles the Numba kernel, if any
     pendulum = gym.make("Pendulum-v1").unwrapped
     pendulum.reset(seed=0)
     torque = np.array([0.5], dtype=np.float32)
@@ -105,6 +106,7 @@ def closed_loop_real_time_factor(
     Returns:
         The aggregate real-time factor.
     """
+    _warm_up(num_envs, backend)
     samples = []
     for _ in range(repeats):
         if num_envs == 1:
@@ -133,6 +135,18 @@ def closed_loop_real_time_factor(
             simulated = num_envs * steps * venv.dt
         samples.append(simulated / wall)
     return statistics.median(samples)
+
+
+def _warm_up(num_envs: int, backend: str) -> None:
+    """Compile the kernels an env of ``num_envs`` rows will use, outside any timing."""
+    if num_envs == 1:
+        env = BallBeamEnv(backend=backend)
+        env.reset(seed=0)
+        env.step(np.zeros(1))
+    else:
+        venv = BallBeamVectorEnv(num_envs, backend=backend)
+        venv.reset(seed=0)
+        venv.step(np.zeros((num_envs, 1)))
 
 
 def vector_throughput(
