@@ -34,7 +34,11 @@ class TSFADSC(Controller):
     Departures from the paper's literal law (defaults; see the README for the measurements):
 
     * ``switching="saturation"``: ``sw(S_i) = sat(S_i / phi_i)`` with the boundary layers
-      ``boundary_layer = (phi_1..phi_4)``. ``switching="sign"`` is the paper's ``sign(S_i)``.
+      ``boundary_layer = (phi_1..phi_4)`` = (0.05 m, 0.05 m/s, 0.05 rad, 0.5 rad/s).
+      ``switching="sign"`` is the paper's ``sign(S_i)``, which loses the ball in every case
+      (case 1: off the beam at 14.6 s). phi_1 = 0.05 m settles case 1 in 2.07 s; 0.02 m takes
+      3.10 s and loses case 2, (0.1, 0.1, 0.1, 1) takes 3.41 s and leaves 1.86 mm in case 3,
+      0.01 everywhere fails like the sign law (``python scripts/departures.py``).
     * ``x3_command_limit``: x̄3 is clipped to the beam's stops (``"stops"``: the design
       parameters' ``x3_stop``), so the filtered beam-angle command is always one the beam can
       follow. ``None`` removes the limit (the paper has none). With the saturation it changes
