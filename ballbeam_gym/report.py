@@ -13,7 +13,15 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["CLAIMS", "EXPLANATIONS", "Claim", "Verdict", "check_claims", "render_report"]
+__all__ = [
+    "CLAIMS",
+    "EXPLANATIONS",
+    "Claim",
+    "Verdict",
+    "check_claims",
+    "metrics_table",
+    "render_report",
+]
 
 Row = Mapping[str, Any]
 Table = Mapping[tuple[str, int, str], Row]
@@ -219,28 +227,41 @@ def check_claims(rows: Iterable[Row], claims: list[Claim] | None = None) -> list
     return out
 
 
-def _policy_table(rows: Iterable[Row], case: int, mode: str) -> list[str]:
-    selected = [r for r in rows if int(r["case"]) == case and r["mode"] == mode]
-    if not selected:
-        return []
+def metrics_table(rows: Iterable[Row], keys: bool = True) -> list[str]:
+    """A metrics table in Markdown, one line per row (the report's and ``compare.py``'s).
+
+    Args:
+        rows: mappings with ``controller``, ``case``, ``mode`` and the metric columns.
+        keys: include the case and mode columns.
+
+    Returns:
+        The table's lines.
+    """
+    head = "| policy | " + ("case | mode | " if keys else "")
     lines = [
-        "| policy | success | settling | overshoot | steady-state error | IAE (m s) | peak \\|u\\| | peak \\|x3\\| | on stop | after disturbance: peak / recovery |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        head + "success | settling | overshoot | steady-state error | IAE (m s) | peak \\|u\\| | peak \\|x3\\| | on stop | peak \\|f\\| | after disturbance: peak / recovery |",
+        "|---|" + ("---|---|" if keys else "") + "---|" * 10,
     ]  # fmt: skip
-    for r in selected:
+    for r in rows:
         g = r.get
         dist = (
             "-"
             if g("disturbance_peak_m") is None
             else f"{_mm(g('disturbance_peak_m'))} / {_s(g('recovery_time_s'))}"
         )
+        where = f"{g('case')} | {g('mode')} | " if keys else ""
         lines.append(
-            f"| {g('controller')} | {'yes' if g('success') else 'no'} | {_s(g('settling_time_s'))} | "
+            f"| {g('controller')} | {where}{'yes' if g('success') else 'no'} | {_s(g('settling_time_s'))} | "
             f"{_mm(g('overshoot_m'))} | {_mm(g('steady_state_error_m'))} | {_fmt(g('iae'), digits=3)} | "
             f"{_fmt(g('max_abs_voltage_v'), ' V', digits=1)} | {_fmt(g('max_abs_beam_angle_rad'), ' rad', digits=4)} | "
-            f"{_s(g('time_on_stop_s'))} | {dist} |"
+            f"{_s(g('time_on_stop_s'))} | {_fmt(g('max_abs_f'), digits=3)} | {dist} |"
         )
     return lines
+
+
+def _policy_table(rows: Iterable[Row], case: int, mode: str) -> list[str]:
+    selected = [r for r in rows if int(r["case"]) == case and r["mode"] == mode]
+    return metrics_table(selected, keys=False) if selected else []
 
 
 def render_report(

@@ -20,29 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import agents
 from ballbeam_gym.experiments import MODES, compare, metrics_rows, write_csv
 from ballbeam_gym.plots import case_figures
-from ballbeam_gym.report import EXPLANATIONS, check_claims, render_report
-
-
-def _table(rows: list[dict]) -> str:
-    def f(v, scale=1.0, digits=2):
-        if v is None:
-            return "-"
-        if isinstance(v, float) and v == float("inf"):
-            return "never"
-        return f"{v * scale:.{digits}f}"
-
-    lines = [
-        "| controller | case | mode | success | settling (s) | overshoot (mm) | ss error (mm) | IAE | peak |u| (V) | on stop (s) | peak |f| | dist. peak (mm) | recovery (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['controller']} | {r['case']} | {r['mode']} | {'yes' if r['success'] else 'no'} | "
-            f"{f(r['settling_time_s'])} | {f(r['overshoot_m'], 1e3, 1)} | {f(r['steady_state_error_m'], 1e3, 2)} | "
-            f"{f(r['iae'], 1, 3)} | {f(r['max_abs_voltage_v'], 1, 1)} | {f(r['time_on_stop_s'])} | "
-            f"{f(r['max_abs_f'], 1, 3)} | {f(r['disturbance_peak_m'], 1e3, 1)} | {f(r['recovery_time_s'])} |"
-        )
-    return "\n".join(lines)
+from ballbeam_gym.report import EXPLANATIONS, check_claims, metrics_table, render_report
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -93,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         bar.close()
     rows = metrics_rows(runs)
     write_csv(rows, out / "metrics.csv")
-    print(_table(rows))
+    print("\n".join(metrics_table(rows)))
     if not args.no_figures:
         for case in args.cases:
             for mode in args.modes:
