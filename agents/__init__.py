@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from controllers.base import check_dt
 
 from .policy import LearnedPolicy, PolicyFileError
+
+if TYPE_CHECKING:
+    from .rig_policy import RigPolicy
 
 __all__ = [
     "SHIPPED_DIR",
@@ -37,8 +40,11 @@ SHIPPED_DIR = Path(__file__).parent / "shipped"
 
 
 def available() -> list[str]:
-    """Names of the shipped agents."""
-    return sorted(p.stem for p in SHIPPED_DIR.glob("*.json") if p.with_suffix(".npz").is_file())
+    """Names of the shipped agents: format 1 (``agents/shipped``), then the rig agents (``shipped/rig``)."""
+    from .rig_policy import rig_available
+
+    plain = sorted(p.stem for p in SHIPPED_DIR.glob("*.json") if p.with_suffix(".npz").is_file())
+    return plain + rig_available()
 
 
 def _retrain_hint(name: str) -> str:
@@ -50,7 +56,7 @@ def _retrain_hint(name: str) -> str:
 
 def load(
     name: str | None = None, *, path: str | Path | None = None, dt: float = 0.001
-) -> LearnedPolicy:
+) -> LearnedPolicy | RigPolicy:
     """A shipped agent by name, or a policy the user exported by training.
 
     Args:
@@ -60,7 +66,8 @@ def load(
             action over its own, coarser period.
 
     Returns:
-        The policy, with ``predict`` like the controllers'.
+        The policy, with ``predict`` like the controllers': a :class:`LearnedPolicy` for a
+        format-1 file, a :class:`~agents.rig_policy.RigPolicy` for a format-2 (rig) one.
 
     Raises:
         ValueError: for an unknown name, neither or both of ``name`` and ``path``, or a ``dt``
@@ -71,10 +78,14 @@ def load(
     dt = check_dt(dt)
     if (name is None) == (path is None):
         raise ValueError("give either the name of a shipped agent or the path of a trained policy")
+    from .rig_policy import load_policy_files, load_rig, rig_available
+
     if path is not None:
-        return LearnedPolicy.from_files(
-            path, dt=dt, hint="Re-run its `python -m agents.train` command."
+        return load_policy_files(
+            path, dt=dt, hint="Re-run its `python -m agents.train` (or `agents.rig_train`) command."
         )
+    if name in rig_available():
+        return load_rig(name, dt=dt)
     names = available()
     known = {p.stem for p in SHIPPED_DIR.glob("*.json")} | {
         p.stem for p in SHIPPED_DIR.glob("*.npz")
@@ -111,6 +122,9 @@ def make_policy(spec: str, dt: float = 0.001) -> Any:
 
 def info(name: str) -> dict:
     """What a shipped agent's JSON file says (training command, time, evaluation)."""
+    from .rig_policy import RIG_SHIPPED_DIR, rig_available
+
     if name not in available():
         raise ValueError(f"unknown agent {name!r}; shipped agents are {available()}")
-    return json.loads((SHIPPED_DIR / name).with_suffix(".json").read_text())
+    folder = RIG_SHIPPED_DIR if name in rig_available() else SHIPPED_DIR
+    return json.loads((folder / name).with_suffix(".json").read_text())

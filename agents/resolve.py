@@ -549,12 +549,13 @@ def _zoo(spec: ParsedSpec, folder: Path, dt: float) -> tuple[Any, dict[str, Any]
 
 
 def _export(spec: ParsedSpec, stem: Path, dt: float) -> tuple[Any, dict[str, Any]]:
-    from .policy import LearnedPolicy, PolicyFileError
+    from .policy import PolicyFileError
+    from .rig_policy import load_policy_files
 
     if spec.options:
         raise _fail(spec, f"an exported policy takes no options, got {sorted(spec.options)}")
     try:
-        return LearnedPolicy.from_files(stem, dt=dt), {"files": str(stem)}
+        return load_policy_files(stem, dt=dt), {"files": str(stem)}
     except PolicyFileError as err:
         raise _fail(spec, str(err)) from None
     except ValueError as err:

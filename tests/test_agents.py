@@ -67,7 +67,7 @@ def test_training_is_reproducible_with_a_seed(tmp_path):
 
 
 def test_shipped_agents_are_listed():
-    assert set(agents.available()) == {"ppo", "sac", "td3"}
+    assert set(agents.available()) == {"ppo", "sac", "td3", "sac-rig", "residual-tsfadsc"}
     assert agents.policy_names()[:4] == ["dsc", "tsfadsc", "smc", "lqr"]
 
 
@@ -89,7 +89,8 @@ def test_every_shipped_policy_loads_and_acts_single_batched_and_through_evaluate
     rewards, _ = evaluate_policy(policy, venv, n_eval_episodes=2, return_episode_rewards=True)
     assert sorted(rewards) == pytest.approx(sorted(single), rel=1e-9)
     info = agents.info(name)
-    assert info["command"].startswith("python -m agents.train") and info["train_seconds"] <= 1800
+    assert info["command"].startswith(("python -m agents.train", "python -m agents.rig_train"))
+    assert info["train_seconds"] <= 1800
 
 
 def test_best_shipped_policy_meets_the_quality_bar_on_case_1():

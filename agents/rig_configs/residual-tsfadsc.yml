@@ -1,0 +1,46 @@
+# residual-tsfadsc: SAC learning a bounded correction to TSFADSC's voltage on the 1 ms rig model
+# (python -m agents.rig_train --config residual-tsfadsc), this project's own format (see
+# agents/rig_train.py). TSFADSC runs on every 1 ms measurement with its default design (Table I);
+# the agent decides every 20 ms a correction y, |y| <= 2 V, held in between: u = clip(u_TSFADSC + y).
+algo: sac
+n_timesteps: 300000          # decisions (20 ms each), summed over the envs
+n_envs: 16
+eval_freq: 25000
+agent:                       # agents.rig_policy.RigSpec: what travels with the policy
+  observation: mean          # features of the mean of the 20 measurements since the last decision
+  history: 1                 # and of the window before
+  error_integral: true       # the tracking error's integral (without it the correction's bias
+                             # moved TSFADSC's equilibrium: 2 mm off the setpoint)
+  previous_output: true      # the correction it holds now
+  action: lowpass            # y = y_prev + 0.5 (a 2 V - y_prev) per decision
+  lowpass_alpha: 0.5
+  residual_base: tsfadsc
+  residual_bound_v: 2.0
+objective:                   # agents.smooth.RigHoldVecEnv
+  rate_l1: 0.5               # per decision, 0.5 |dy| / 2 V
+  output_l2: 0.05            # and 0.05 (y / 2 V)^2: no correction where it gains nothing
+rig:
+  noise: true                # 0.5 mm rms on the ball position
+  delay_steps: [0, 3]        # drawn per episode
+env_kwargs:                  # the 1 ms BallBeamVectorEnv
+  randomize_ball: true       # m_B in [0.018, 0.032] kg, R in [0.008, 0.010] m
+  target: random             # y_d in [0.1, 0.3] m
+  x0_low: [0.02, -0.1, -0.09, -0.3]
+  x0_high: [0.38, 0.1, 0.09, 0.3]
+  disturbance: random        # half the episodes: a pulse of up to 0.04 N for 0.05-0.2 s
+  randomize_motor: 0.15      # K_t, K_b, R_a each within +-15 % of Table I
+  model_mix: {nominal: 0.7, consistent: 0.3}
+  reward_weights:
+    stop_penalty: 10.0
+policy_kwargs:
+  net_arch: [128, 128]
+algo_kwargs:
+  learning_rate: 0.0003
+  buffer_size: 300000
+  learning_starts: 5000
+  batch_size: 256
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 8          # per vector step of 16 decisions: one update per two samples
+  ent_coef: auto

@@ -1,0 +1,43 @@
+# sac-rig: SAC on the 1 ms rig model (python -m agents.rig_train --config sac-rig), this project's
+# own format (see agents/rig_train.py). The agent decides every 20 ms; its output is held over the
+# 1 ms env under the rig (ADC, encoder, velocity filters, PWM, position noise, 0-3 ms of delay).
+algo: sac
+n_timesteps: 300000          # decisions (20 ms each), summed over the envs
+n_envs: 16
+eval_freq: 25000
+agent:                       # agents.rig_policy.RigSpec: what travels with the policy
+  observation: mean          # features of the mean of the 20 measurements since the last decision
+  history: 2                 # and of the two windows before
+  error_integral: true       # the tracking error's integral (integral action: no offset)
+  previous_output: true      # the voltage it holds now
+  action: lowpass            # u = u_prev + 0.5 (a u_max - u_prev) per decision (0.3 was too slow
+  lowpass_alpha: 0.5         # to catch case 2's ball, 2 cm from the end on a tilted beam)
+objective:                   # agents.smooth.RigHoldVecEnv
+  rate_l1: 0.5               # per decision, 0.5 |du| / u_max: prices the voltage's total variation
+rig:
+  noise: true                # 0.5 mm rms on the ball position
+  delay_steps: [0, 3]        # drawn per episode
+env_kwargs:                  # the 1 ms BallBeamVectorEnv
+  randomize_ball: true       # m_B in [0.018, 0.032] kg, R in [0.008, 0.010] m
+  target: random             # y_d in [0.1, 0.3] m
+  x0_low: [0.02, -0.1, -0.09, -0.3]
+  x0_high: [0.38, 0.1, 0.09, 0.3]
+  disturbance: random        # half the episodes: a pulse of up to 0.04 N for 0.05-0.2 s
+  randomize_motor: 0.15      # K_t, K_b, R_a each within +-15 % of Table I
+  model_mix: {nominal: 0.7, consistent: 0.3}
+  reward_weights:
+    stop_penalty: 10.0
+policy_kwargs:
+  net_arch: [128, 128]
+algo_kwargs:
+  learning_rate: 0.0003
+  buffer_size: 300000
+  learning_starts: 5000
+  batch_size: 256
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 8          # per vector step of 16 decisions: one update per two samples
+  ent_coef: auto
+  use_sde: true              # gSDE: exploration noise smooth in time, resampled every 8 decisions
+  sde_sample_freq: 8
