@@ -13,15 +13,31 @@ import numpy as np
 
 from .policy import LearnedPolicy
 
-__all__ = ["export_sb3"]
+__all__ = ["actor_layers", "export_sb3"]
 
 
-def _layers(modules: list[Any]) -> tuple[list[tuple[np.ndarray, np.ndarray]], set[str]]:
+def actor_layers(
+    modules: list[Any],
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], set[str], float | None]:
+    """The linear layers of an SB3 actor's modules, their hidden activations and an output clip.
+
+    Args:
+        modules: ``nn.Sequential`` or single layers, in order.
+
+    Returns:
+        ``[(W, b), ...]`` (NumPy), the names of the activations met (``"relu"``, ``"tanh"``) and
+        the bound of a symmetric ``nn.Hardtanh`` ending the last module (SAC with gSDE clips its
+        mean so before the tanh), or ``None``.
+
+    Raises:
+        ValueError: for any other layer, or an asymmetric clip.
+    """
     from torch import nn
 
-    weights, activations = [], set()
+    weights, activations, clip = [], set(), None
     for module in modules:
-        for layer in module.modules() if isinstance(module, nn.Sequential) else [module]:
+        layers = list(module.modules()) if isinstance(module, nn.Sequential) else [module]
+        for layer in layers:
             if isinstance(layer, nn.Sequential):
                 continue
             if isinstance(layer, nn.Linear):
@@ -32,9 +48,13 @@ def _layers(modules: list[Any]) -> tuple[list[tuple[np.ndarray, np.ndarray]], se
                 activations.add("relu")
             elif isinstance(layer, nn.Tanh):
                 activations.add("tanh")
+            elif isinstance(layer, nn.Hardtanh) and module is modules[-1] and layer is layers[-1]:
+                if layer.min_val != -layer.max_val:
+                    raise ValueError(f"cannot export an asymmetric {layer!r}")
+                clip = float(layer.max_val)
             elif not isinstance(layer, (nn.Flatten, nn.Identity)):
                 raise ValueError(f"cannot export layer {layer!r}")
-    return weights, activations
+    return weights, activations, clip
 
 
 def export_sb3(
@@ -58,7 +78,11 @@ def export_sb3(
     name = type(model).__name__
     policy = model.policy
     if name == "SAC":
-        weights, acts = _layers([policy.actor.latent_pi, policy.actor.mu])
+        weights, acts, clip = actor_layers([policy.actor.latent_pi, policy.actor.mu])
+        if clip is not None:
+            raise ValueError(
+                "cannot export SAC with gSDE (its clip) to format 1; see agents.rig_train"
+            )
         output = "tanh"
     elif name == "TD3":
         from torch import nn
@@ -66,10 +90,10 @@ def export_sb3(
         modules = list(policy.actor.mu)
         if not isinstance(modules[-1], nn.Tanh):
             raise ValueError("expected TD3's actor to end in a tanh squashing layer")
-        weights, acts = _layers(modules[:-1])
+        weights, acts, _ = actor_layers(modules[:-1])
         output = "tanh"
     elif name == "PPO":
-        weights, acts = _layers([policy.mlp_extractor.policy_net, policy.action_net])
+        weights, acts, _ = actor_layers([policy.mlp_extractor.policy_net, policy.action_net])
         output = "clip"
     else:
         raise ValueError(f"cannot export {name}; supported algorithms are SAC, TD3 and PPO")

@@ -24,9 +24,10 @@ from controllers.base import Policy, check_dt
 
 from .features import features, volts
 
-__all__ = ["LearnedPolicy", "PolicyFileError"]
+__all__ = ["ACTIVATIONS", "LearnedPolicy", "PolicyFileError", "load_weights", "save_weights"]
 
-_ACTIVATIONS = {
+#: The hidden activations a NumPy policy can run, by name.
+ACTIVATIONS = {
     "relu": lambda x: np.maximum(x, 0.0),
     "tanh": np.tanh,
     "identity": lambda x: x,
@@ -37,6 +38,35 @@ FORMAT_VERSION = 1
 
 class PolicyFileError(ValueError):
     """A policy file is missing, unreadable or inconsistent."""
+
+
+def save_weights(
+    path: str | Path, weights: list[tuple[np.ndarray, np.ndarray]]
+) -> tuple[Path, Path]:
+    """Write the layers as ``<path>.npz`` (``W0, b0, W1, b1, ...``, float32).
+
+    Returns:
+        The ``.npz`` path and the ``.json`` path beside it (for the caller to write).
+    """
+    stem = Path(path)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {}
+    for i, (w, b) in enumerate(weights):
+        arrays[f"W{i}"] = np.asarray(w).astype(np.float32)
+        arrays[f"b{i}"] = np.asarray(b).astype(np.float32)
+    npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
+    np.savez_compressed(npz, **arrays)
+    return npz, meta
+
+
+def load_weights(npz: Path, layers: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The ``layers`` layers of a ``.npz`` written by :func:`save_weights`; runs no code.
+
+    Raises:
+        KeyError, OSError, ValueError: for a missing layer or a corrupt file.
+    """
+    with np.load(npz, allow_pickle=False) as data:
+        return [(np.array(data[f"W{i}"]), np.array(data[f"b{i}"])) for i in range(layers)]
 
 
 class LearnedPolicy(Policy):
@@ -64,8 +94,8 @@ class LearnedPolicy(Policy):
         dt: float = 0.001,
         metadata: dict[str, Any] | None = None,
     ) -> None:
-        if activation not in _ACTIVATIONS:
-            raise ValueError(f"unknown activation {activation!r}; valid are {sorted(_ACTIVATIONS)}")
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"unknown activation {activation!r}; valid are {sorted(ACTIVATIONS)}")
         if output not in _OUTPUTS:
             raise ValueError(f"unknown output {output!r}; valid are {list(_OUTPUTS)}")
         self.weights = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in weights]
@@ -117,7 +147,7 @@ class LearnedPolicy(Policy):
     def network(self, obs: np.ndarray) -> np.ndarray:
         """The network's normalised action for observations ``(n, 5)``, in [-1, 1]."""
         h = features(obs).astype(np.float64)
-        act = _ACTIVATIONS[self.activation]
+        act = ACTIVATIONS[self.activation]
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(self.weights):
             h = h @ w.T + b
@@ -143,14 +173,7 @@ class LearnedPolicy(Policy):
         Returns:
             The two paths.
         """
-        stem = Path(path)
-        stem.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {}
-        for i, (w, b) in enumerate(self.weights):
-            arrays[f"W{i}"] = w.astype(np.float32)
-            arrays[f"b{i}"] = b.astype(np.float32)
-        npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
-        np.savez_compressed(npz, **arrays)
+        npz, meta = save_weights(path, self.weights)
         info = {
             "format": FORMAT_VERSION,
             "layers": len(self.weights),
@@ -190,11 +213,7 @@ class LearnedPolicy(Policy):
             info = json.loads(meta.read_text())
             if info.get("format") != FORMAT_VERSION:
                 raise ValueError(f"format {info.get('format')!r}, expected {FORMAT_VERSION}")
-            with np.load(npz, allow_pickle=False) as data:
-                weights = [
-                    (np.array(data[f"W{i}"]), np.array(data[f"b{i}"]))
-                    for i in range(int(info["layers"]))
-                ]
+            weights = load_weights(npz, int(info["layers"]))
             agent_dt = float(info["agent_dt"])
             policy = cls(
                 weights,

@@ -54,7 +54,7 @@ from controllers import CONTROLLERS
 from controllers.base import Controller, Policy, check_dt
 
 from .features import FEATURE_SCALE, FEATURE_SHIFT, features
-from .policy import LearnedPolicy, PolicyFileError
+from .policy import ACTIVATIONS, LearnedPolicy, PolicyFileError, load_weights, save_weights
 
 __all__ = [
     "ACTIONS",
@@ -83,11 +83,6 @@ _OBS_NAMES = ("e", "x2", "x3", "x4", "yd")
 #: The error integral's scale in the input and its clip (m s): 1 cm held for 1 s is 1.
 INTEGRAL_SCALE_M_S = 0.01
 INTEGRAL_LIMIT_M_S = 0.05
-_ACTIVATIONS = {
-    "relu": lambda x: np.maximum(x, 0.0),
-    "tanh": np.tanh,
-    "identity": lambda x: x,
-}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -429,8 +424,8 @@ class RigPolicy(Policy):
         pre_squash_clip: float | None = None,
         metadata: Mapping[str, Any] | None = None,
     ) -> None:
-        if activation not in _ACTIVATIONS:
-            raise ValueError(f"unknown activation {activation!r}; valid are {sorted(_ACTIVATIONS)}")
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"unknown activation {activation!r}; valid are {sorted(ACTIVATIONS)}")
         self.interface = RigInterface(spec, dt)
         self.spec = spec
         self.dt = self.interface.dt
@@ -466,7 +461,7 @@ class RigPolicy(Policy):
         Row by row (matrix-vector products), so that a row's action does not depend on the
         batch it came in: BLAS sums a matrix product's terms in an order that does.
         """
-        act = _ACTIVATIONS[self.activation]
+        act = ACTIVATIONS[self.activation]
         last = len(self.weights) - 1
         out = np.empty(len(x))
         for r, row in enumerate(np.asarray(x, dtype=np.float64)):
@@ -497,14 +492,7 @@ class RigPolicy(Policy):
         Returns:
             The two paths.
         """
-        stem = Path(path)
-        stem.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {}
-        for i, (w, b) in enumerate(self.weights):
-            arrays[f"W{i}"] = w.astype(np.float32)
-            arrays[f"b{i}"] = b.astype(np.float32)
-        npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
-        np.savez_compressed(npz, **arrays)
+        npz, meta = save_weights(path, self.weights)
         reserved = ("format", "kind", "layers", "activation", "squash", "pre_squash_clip", "rig")
         info = {
             "format": RIG_FORMAT_VERSION,
@@ -548,11 +536,7 @@ class RigPolicy(Policy):
             spec = RigSpec.from_dict(info["rig"])
             if info.get("inputs") != spec.input_names:
                 raise ValueError(f"inputs {info.get('inputs')} differ from {spec.input_names}")
-            with np.load(npz, allow_pickle=False) as data:
-                weights = [
-                    (np.array(data[f"W{i}"]), np.array(data[f"b{i}"]))
-                    for i in range(int(info["layers"]))
-                ]
+            weights = load_weights(npz, int(info["layers"]))
             arguments = dict(
                 activation=info["activation"],
                 spec=spec,

@@ -32,9 +32,10 @@ from ballbeam_gym.lab.cli import (
     command_line,
     executor_from_args,
     resolve_specs,
+    results_folder,
 )
 from ballbeam_gym.lab.metrics import BAND_M, metrics
-from ballbeam_gym.lab.outputs import ResultsFolder, write_csv
+from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.runner import EpisodeResult, evaluate, run_episodes
 from ballbeam_gym.lab.scorecard import paired_tests, scorecard_rows, write_scorecard
 from ballbeam_gym.lab.stats import success_interval
@@ -352,10 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     add_executor_arguments(parser)
     args = parser.parse_args(argv)
-    try:
-        folder = ResultsFolder(args.out, overwrite=args.overwrite)
-    except ValueError as err:
-        parser.error(str(err))
+    folder = results_folder(parser, args)
     resolved = resolve_specs(parser, args.policy)  # every spec checked before any episode
     labels = {p.spec: p.label for p in resolved}
     start = time.perf_counter()

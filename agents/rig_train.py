@@ -49,6 +49,7 @@ from ballbeam_gym.disturbances import CASE4_DISTURBANCE
 from ballbeam_gym.params import BallBeamParams
 from ballbeam_gym.sb3 import SB3VecEnv
 
+from .export import actor_layers
 from .rig_policy import RIG_SHIPPED_DIR, RigInterface, RigPolicy, RigSpec
 from .smooth import RigHoldVecEnv
 
@@ -167,33 +168,6 @@ def make_envs(
     return VecMonitor(train_env), VecMonitor(eval_env), interface
 
 
-def _linear_layers(
-    modules: list[Any],
-) -> tuple[list[tuple[np.ndarray, np.ndarray]], set[str], float | None]:
-    from torch import nn
-
-    weights, activations, clip = [], set(), None
-    for module in modules:
-        for layer in module.modules() if isinstance(module, nn.Sequential) else [module]:
-            if isinstance(layer, nn.Sequential):
-                continue
-            if isinstance(layer, nn.Linear):
-                weights.append(
-                    (layer.weight.detach().cpu().numpy(), layer.bias.detach().cpu().numpy())
-                )
-            elif isinstance(layer, nn.ReLU):
-                activations.add("relu")
-            elif isinstance(layer, nn.Tanh):
-                activations.add("tanh")
-            elif isinstance(layer, nn.Hardtanh) and layer is list(module.modules())[-1]:
-                if layer.min_val != -layer.max_val:
-                    raise ValueError(f"cannot export an asymmetric {layer!r}")
-                clip = float(layer.max_val)
-            elif not isinstance(layer, (nn.Flatten, nn.Identity)):
-                raise ValueError(f"cannot export layer {layer!r}")
-    return weights, activations, clip
-
-
 def export_rig(model: Any, spec: RigSpec, metadata: dict[str, Any] | None = None) -> RigPolicy:
     """The deterministic actor of a SAC, TQC or TD3 model as a NumPy :class:`RigPolicy`.
 
@@ -205,12 +179,12 @@ def export_rig(model: Any, spec: RigSpec, metadata: dict[str, Any] | None = None
     name = type(model).__name__
     actor = model.policy.actor
     if name in ("SAC", "TQC"):
-        weights, acts, clip = _linear_layers([actor.latent_pi, actor.mu])
+        weights, acts, clip = actor_layers([actor.latent_pi, actor.mu])
     elif name == "TD3":
         modules = list(actor.mu)
         if not isinstance(modules[-1], nn.Tanh):
             raise ValueError("expected TD3's actor to end in a tanh squashing layer")
-        weights, acts, clip = _linear_layers(modules[:-1])
+        weights, acts, clip = actor_layers(modules[:-1])
     else:
         raise ValueError(f"cannot export {name}; supported algorithms are SAC, TQC and TD3")
     if len(acts) > 1:

@@ -35,10 +35,11 @@ from ballbeam_gym.lab.cli import (
     executor_from_args,
     positive_float,
     resolve_specs,
+    results_folder,
 )
 from ballbeam_gym.lab.experiments import CSV_COLUMNS, paper_rows
 from ballbeam_gym.lab.metrics import METRIC_COLUMNS
-from ballbeam_gym.lab.outputs import ResultsFolder, write_csv
+from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.report import EXPLANATIONS, check_claims, metrics_table, render_report
 from ballbeam_gym.lab.scorecard import paired_tests, scorecard_rows, write_scorecard
 from ballbeam_gym.lab.suites import get_suite, suite_names
@@ -74,10 +75,7 @@ def main(argv: list[str] | None = None) -> int:
 
     names = suite_names() if "all" in args.suite else list(dict.fromkeys(args.suite))
     specs = args.policy or builtin_names()
-    try:
-        folder = ResultsFolder(args.out, overwrite=args.overwrite)
-    except ValueError as err:
-        parser.error(str(err))
+    folder = results_folder(parser, args)
     resolved = resolve_specs(parser, specs)
     executor = executor_from_args(args)
     suites = {}

@@ -43,9 +43,10 @@ from ballbeam_gym.lab.cli import (
     command_line,
     executor_from_args,
     positive_int,
+    results_folder,
 )
 from ballbeam_gym.lab.experiments import CSV_COLUMNS, SweepRanges, paper_rows, sweep, sweep_summary
-from ballbeam_gym.lab.outputs import ResultsFolder, write_csv
+from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.report import EXPLANATIONS, check_claims, render_report
 from ballbeam_gym.lab.runner import evaluate
 from ballbeam_gym.lab.scorecard import paired_tests, scorecard_rows
@@ -84,10 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="the sweep's seed")
     add_executor_arguments(parser)
     args = parser.parse_args(argv)
-    try:
-        folder = ResultsFolder(args.out, overwrite=args.overwrite)
-    except ValueError as err:
-        parser.error(str(err))
+    folder = results_folder(parser, args)
     executor = executor_from_args(args)
     start = time.perf_counter()
     command = command_line(argv, "scripts/report.py")

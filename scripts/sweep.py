@@ -28,6 +28,7 @@ from ballbeam_gym.lab.cli import (
     executor_from_args,
     positive_int,
     resolve_specs,
+    results_folder,
 )
 from ballbeam_gym.lab.experiments import (
     EPISODE_KEYS,
@@ -36,7 +37,7 @@ from ballbeam_gym.lab.experiments import (
     sweep,
     sweep_summary,
 )
-from ballbeam_gym.lab.outputs import ResultsFolder, write_csv
+from ballbeam_gym.lab.outputs import write_csv
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,10 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-figures", action="store_true")
     add_executor_arguments(parser)
     args = parser.parse_args(argv)
-    try:
-        folder = ResultsFolder(args.out, overwrite=args.overwrite)
-    except ValueError as err:
-        parser.error(str(err))
+    folder = results_folder(parser, args)
     resolved = resolve_specs(parser, args.policy)
     labels = {r.spec: r.label for r in resolved}
     executor = executor_from_args(args)

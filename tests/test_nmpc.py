@@ -152,13 +152,44 @@ def test_evaluate_policy_on_one_env_and_on_a_dummy_vec_env(ctrl):
     assert lengths == [500, 500]
 
 
-def test_the_voltage_is_held_over_the_control_period_as_on_an_env_at_20_ms(ctrl, ctrl20):
+def test_the_voltage_is_held_over_the_control_period_as_on_an_env_at_20_ms(ctrl20):
+    ctrl = NMPC(measurement="last")  # on the 20 ms env a solve sees one sample: the last
     fine = rollout(ctrl, case=2, episode_seconds=1.0)
     coarse = rollout(ctrl20, case=2, frame_skip=SLOW_ENV, episode_seconds=1.0)
     held = fine.inputs[:-1].reshape(-1, ctrl.hold)
     assert ctrl.hold == 20 and np.all(held == held[:, :1])
     assert_allclose(held[:, 0], coarse.inputs[:-1], rtol=1e-9, atol=1e-9)
     assert_allclose(fine.states[:: ctrl.hold], coarse.states, rtol=1e-9, atol=1e-12)
+
+
+def test_a_solve_starts_from_the_mean_of_the_samples_since_the_last(ctrl):
+    rng = np.random.default_rng(3)
+    obs = np.tile([0.3, 0.0, 0.01, 0.0, 0.2], (2 * ctrl.hold, 1))
+    obs[:, [0, 1, 3]] += rng.normal(0.0, [5e-4, 0.1, 0.05], (2 * ctrl.hold, 3))
+    f = ctrl.state_fields
+    state = None
+    for k, o in enumerate(obs):
+        _, state = ctrl.predict(o.astype(np.float32), state)
+        if k == 0:  # the first solve: its window is the one sample
+            assert_allclose(state[0, f.index("x1_prev")], np.float32(o[0]))
+    window = obs[1 : ctrl.hold + 1].astype(np.float32).astype(np.float64)
+    row = state[0]
+    prev = row[f.index("x1_prev") : f.index("x4_prev") + 1]
+    assert_allclose(prev[[0, 1, 3]], window[:, [0, 1, 3]].mean(axis=0), rtol=1e-12)
+    assert prev[2] == np.float32(obs[ctrl.hold, 2])  # the beam's angle: the last sample
+    assert row[f.index("window_n")] == ctrl.hold - 1  # the samples since the second solve
+
+
+@pytest.mark.slow
+def test_under_the_rig_noise_the_mean_balances_and_the_last_sample_does_not():
+    from ballbeam_gym.lab.runner import run_episodes
+    from ballbeam_gym.lab.suites import get_suite
+
+    episodes = [e for e in get_suite("holdout").episodes if "rig" in e.tags][:3]
+    mean = run_episodes(NMPC(), episodes)
+    last = run_episodes(NMPC(measurement="last"), episodes)
+    assert all(r.metrics["success"] for r in mean)
+    assert not any(r.metrics["success"] for r in last)
 
 
 def test_one_object_serves_any_number_of_rows(ctrl20):
@@ -195,6 +226,10 @@ def test_bad_arguments_raise_naming_the_value():
         NMPC(model="fuzzy")
     with pytest.raises(ValueError, match=r"estimator_gain must lie in \[0, 1\], got 2"):
         NMPC(estimator_gain=2)
+    with pytest.raises(
+        ValueError, match=r"unknown measurement 'median'; valid are \['mean', 'last'\]"
+    ):
+        NMPC(measurement="median")
     with pytest.raises(ValueError, match=r"x3_margin must lie in \[0, x3_stop\)"):
         NMPC(x3_margin=0.1)
     with pytest.raises(ValueError, match=r"q must be 4 finite numbers >= 0"):

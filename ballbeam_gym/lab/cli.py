@@ -16,11 +16,13 @@ from typing import Any
 __all__ = [
     "add_executor_arguments",
     "add_policy_arguments",
+    "command_line",
     "count",
     "executor_from_args",
     "positive_float",
     "positive_int",
     "resolve_specs",
+    "results_folder",
 ]
 
 
@@ -113,6 +115,20 @@ def resolve_specs(parser: argparse.ArgumentParser, specs: Sequence[str]) -> list
     if duplicates:
         parser.error(f"policy labels must be unique, got {duplicates} twice; name them LABEL=SPEC")
     return resolved
+
+
+def results_folder(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
+    """The :class:`~ballbeam_gym.lab.outputs.ResultsFolder` of ``--out`` / ``--overwrite``.
+
+    A folder that is neither empty nor an earlier run stops the script with the parser's error,
+    before any episode runs.
+    """
+    from .outputs import ResultsFolder
+
+    try:
+        return ResultsFolder(args.out, overwrite=args.overwrite)
+    except ValueError as err:
+        parser.error(str(err))
 
 
 def command_line(argv: Sequence[str] | None, script: str) -> str:
