@@ -46,7 +46,9 @@ from .rig_quality import BEAM_RATE_BAR_RAD_S, ENERGY_FACTOR, TV_BAR_V_PER_S, bar
 
 __all__ = ["SMOOTHNESS_COLUMNS", "RigStudy", "main", "paper_variants", "rig_study"]
 
-DEFAULT_POLICIES = ("tsfadsc", "smc", "lqr", "sac", "td3", "ppo", "sac-rig", "residual-tsfadsc")
+DEFAULT_POLICIES = (
+    "tsfadsc", "smc", "lqr", "nmpc", "sac", "td3", "ppo", "sac-rig", "residual-tsfadsc",
+)  # fmt: skip
 SMOOTHNESS_COLUMNS = (
     "policy", "setting", "case", "holds_band", "max_error_after_mm", "time_on_stop_s",
     "voltage_tv_per_s", "control_energy", "beam_rate_settled_rms", "beam_rate_rms",

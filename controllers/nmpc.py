@@ -108,7 +108,7 @@ class NMPC(Controller):
       and 79 times against 15);
     * Q = diag(1000, 100, 100, 1), r = 1/16 (Bryson: 3.2 cm, 0.1 m/s, 0.1 rad, 1 rad/s, 4 V). The
       LQR's own weights (100, 25, 400, 1) never bring the beam near its margin in case 1 and settle
-      in 2.4 s; these use the margin, settle case 1 in 1.53 s without overshoot and hold case 4's
+      in 2.4 s; these use the margin, settle case 1 in 1.52 s without overshoot and hold case 4's
       pulse to 19 mm (TSFADSC: 2.07 s, 25 mm);
     * margins delta1 = 0.01 m, delta3 = 0.005 rad (|x3| <= 0.09 rad: the beam peaks at 0.0901 rad
       in cases 1-4, the 20 ms between nodes included), penalties rho1 = 1e3, rho2 = 1e5.

@@ -295,8 +295,12 @@ def test_shipped_rig_agents_holdout_success_overlaps_the_best_classical(name):
         ok = sum(bool(r.metrics["success"]) for r in run_episodes(policy, episodes))
         return success_interval(ok, len(episodes))
 
+    from agents import make_policy
+
     low, high = interval(load_rig(name))
-    best_low, _ = interval(TSFADSC())  # the best classical controller on holdout (233 of 240)
+    # the best classical controllers on the holdout suite (docs/leaderboard.md): NMPC and the
+    # tuned TSFADSC succeed in all 240 episodes, TSFADSC in 233
+    best_low = max(interval(make_policy(s))[0] for s in ("nmpc", "tsfadsc-tuned", "tsfadsc"))
     assert high >= best_low, (low, high, best_low)
 
 
