@@ -40,6 +40,15 @@ def _pyplot() -> Any:
     return plt
 
 
+#: Line styles after the first ten colours, so that more than ten policies stay apart.
+_LINESTYLES = ("-", "--", ":", "-.")
+
+
+def _style(k: int) -> dict[str, Any]:
+    """The colour and line style of the k-th policy on a figure (tab10, then dashed, ...)."""
+    return {"color": f"C{k % 10}", "linestyle": _LINESTYLES[(k // 10) % len(_LINESTYLES)]}
+
+
 def _cf(fig: int | None) -> str:
     return f" (cf. Fig. {fig})" if fig else ""
 
@@ -81,9 +90,9 @@ def case_figures(
         columns: tuple[int, int], labels: tuple[str, str], what: str, fig_no: int | None
     ) -> Any:
         fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
-        for name, tr in trajectories.items():
+        for k, (name, tr) in enumerate(trajectories.items()):
             for ax, col in zip(axes, columns, strict=True):
-                ax.plot(tr.time, tr.states[:, col], label=name, lw=1.2)
+                ax.plot(tr.time, tr.states[:, col], label=name, lw=1.2, **_style(k))
         for ax, label in zip(axes, labels, strict=True):
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
@@ -111,8 +120,8 @@ def case_figures(
     finish(fig, "beam")
 
     fig, ax = plt.subplots(figsize=(7.5, 3.6))
-    for name, tr in trajectories.items():
-        ax.plot(tr.time, tr.inputs, label=name, lw=1.0)
+    for k, (name, tr) in enumerate(trajectories.items()):
+        ax.plot(tr.time, tr.inputs, label=name, lw=1.0, **_style(k))
     ax.set_ylabel("motor voltage u (V)")
     ax.set_xlabel("time (s)")
     ax.set_title(f"{title}: control voltage{_cf(figs[2])}")
