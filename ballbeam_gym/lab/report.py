@@ -387,7 +387,8 @@ def render_report(
         counts = {s: sum(v.status == s for v in verdicts) for s in (REPRODUCED, NOT_REPRODUCED)}
         out += [
             f"The paper makes {len(CLAIMS)} distinct statements in Section V; in {first} "
-            f"{counts[REPRODUCED]} hold and {counts[NOT_REPRODUCED]} do not. Each is listed once: "
+            f"{counts[REPRODUCED]} hold and {counts[NOT_REPRODUCED]} "
+            f"{'does' if counts[NOT_REPRODUCED] == 1 else 'do'} not. Each is listed once: "
             "where the paper supports it, then this project's evidence in separate columns.",
             "",
         ]
