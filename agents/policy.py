@@ -24,7 +24,14 @@ from controllers.base import Policy, check_dt
 
 from .features import features, volts
 
-__all__ = ["ACTIVATIONS", "LearnedPolicy", "PolicyFileError", "load_weights", "save_weights"]
+__all__ = [
+    "ACTIVATIONS",
+    "LearnedPolicy",
+    "PolicyFileError",
+    "load_weights",
+    "policy_files",
+    "save_weights",
+]
 
 #: The hidden activations a NumPy policy can run, by name.
 ACTIVATIONS = {
@@ -56,6 +63,20 @@ def save_weights(
         arrays[f"b{i}"] = np.asarray(b).astype(np.float32)
     npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
     np.savez_compressed(npz, **arrays)
+    return npz, meta
+
+
+def policy_files(path: str | Path, hint: str = "") -> tuple[Path, Path]:
+    """The ``.npz`` and ``.json`` of a policy's file stem, both present.
+
+    Raises:
+        PolicyFileError: naming the missing file and the hint (how to recreate it).
+    """
+    stem = Path(path)
+    npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
+    for f in (npz, meta):
+        if not f.is_file():
+            raise PolicyFileError(f"policy file {f} is missing. {hint}".strip())
     return npz, meta
 
 
@@ -204,11 +225,7 @@ class LearnedPolicy(Policy):
                 (non-finite weights included).
         """
         dt = check_dt(dt)
-        stem = Path(path)
-        npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
-        for f in (npz, meta):
-            if not f.is_file():
-                raise PolicyFileError(f"policy file {f} is missing. {hint}".strip())
+        npz, meta = policy_files(path, hint)
         try:
             info = json.loads(meta.read_text())
             if info.get("format") != FORMAT_VERSION:

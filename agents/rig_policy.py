@@ -54,7 +54,14 @@ from controllers import CONTROLLERS
 from controllers.base import Controller, Policy, check_dt
 
 from .features import FEATURE_SCALE, FEATURE_SHIFT, features
-from .policy import ACTIVATIONS, LearnedPolicy, PolicyFileError, load_weights, save_weights
+from .policy import (
+    ACTIVATIONS,
+    LearnedPolicy,
+    PolicyFileError,
+    load_weights,
+    policy_files,
+    save_weights,
+)
 
 __all__ = [
     "ACTIONS",
@@ -519,11 +526,7 @@ class RigPolicy(Policy):
             PolicyFileError: naming the file and the hint when a file is missing or corrupt.
         """
         check_dt(dt)
-        stem = Path(path)
-        npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
-        for f in (npz, meta):
-            if not f.is_file():
-                raise PolicyFileError(f"policy file {f} is missing. {hint}".strip())
+        npz, meta = policy_files(path, hint)
         try:
             info = json.loads(meta.read_text())
             if info.get("format") != RIG_FORMAT_VERSION or info.get("kind") != "rig":

@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -325,11 +324,9 @@ def train(
 
 def ship(stem: str | Path, name: str) -> None:
     """Copy an export into the package as the shipped rig agent ``name``."""
-    RIG_SHIPPED_DIR.mkdir(parents=True, exist_ok=True)
-    for suffix in (".npz", ".json"):
-        shutil.copyfile(
-            Path(stem).with_suffix(suffix), (RIG_SHIPPED_DIR / name).with_suffix(suffix)
-        )
+    from .train import ship as ship_files
+
+    ship_files(stem, name, RIG_SHIPPED_DIR)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -264,11 +264,15 @@ def train(
     return stem
 
 
-def ship(stem: str | Path, name: str) -> None:
-    """Copy an exported policy into the package as the shipped agent ``name``."""
-    SHIPPED_DIR.mkdir(exist_ok=True)
+def ship(stem: str | Path, name: str, folder: Path = SHIPPED_DIR) -> None:
+    """Copy an exported policy (``.npz`` and ``.json``) into ``folder`` as the agent ``name``.
+
+    ``folder`` is ``agents/shipped`` for the format-1 agents, ``agents/shipped/rig`` for the
+    rig agents (:func:`agents.rig_train.ship`).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
     for suffix in (".npz", ".json"):
-        shutil.copyfile(Path(stem).with_suffix(suffix), (SHIPPED_DIR / name).with_suffix(suffix))
+        shutil.copyfile(Path(stem).with_suffix(suffix), (folder / name).with_suffix(suffix))
 
 
 def main(argv: list[str] | None = None) -> int:
