@@ -1,9 +1,9 @@
 """Stable-Baselines3 agents trained on ``BallBeam-v0``, shipped as small NumPy policies.
 
 >>> import agents
->>> agents.available()                      # doctest: +SKIP
+>>> ballbeam_gym.agents.available()                      # doctest: +SKIP
 ['ppo', 'sac', 'td3']
->>> policy = agents.load("sac")             # doctest: +SKIP
+>>> policy = ballbeam_gym.agents.load("sac")             # doctest: +SKIP
 >>> u, state = policy.predict(obs, state=None, episode_start=None, deterministic=True)  # doctest: +SKIP
 
 Loading reads only the package's own ``agents/shipped/<name>.npz|.json`` or, with ``path=``, the
@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from controllers.base import check_dt
+from ballbeam_gym.controllers.base import check_dt
 
 from .policy import LearnedPolicy, PolicyFileError
 
@@ -49,7 +49,7 @@ def available() -> list[str]:
 
 def _retrain_hint(name: str) -> str:
     return (
-        f"Retrain it with `python -m agents.train --algo {name} --seed 0 --out runs/{name} "
+        f"Retrain it with `python -m ballbeam_gym.agents.train --algo {name} --seed 0 --out runs/{name} "
         f"--ship {name}` (see the README, 'Learned agents')."
     )
 
@@ -67,7 +67,7 @@ def load(
 
     Returns:
         The policy, with ``predict`` like the controllers': a :class:`LearnedPolicy` for a
-        format-1 file, a :class:`~agents.rig_policy.RigPolicy` for a format-2 (rig) one.
+        format-1 file, a :class:`~ballbeam_gym.agents.rig_policy.RigPolicy` for a format-2 (rig) one.
 
     Raises:
         ValueError: for an unknown name, neither or both of ``name`` and ``path``, or a ``dt``
@@ -82,7 +82,9 @@ def load(
 
     if path is not None:
         return load_policy_files(
-            path, dt=dt, hint="Re-run its `python -m agents.train` (or `agents.rig_train`) command."
+            path,
+            dt=dt,
+            hint="Re-run its `python -m ballbeam_gym.agents.train` (or `ballbeam_gym.agents.rig_train`) command.",
         )
     if name in rig_available():
         return load_rig(name, dt=dt)
@@ -103,17 +105,17 @@ def policy_names() -> list[str]:
 
 
 def make_policy(spec: str, dt: float = 0.001) -> Any:
-    """The policy a spec names, built and checked (see :mod:`agents.resolve`).
+    """The policy a spec names, built and checked (see :mod:`ballbeam_gym.agents.resolve`).
 
     Args:
         spec: a built-in name (``"tsfadsc"``, ``"sac"``, ...) or any policy spec.
         dt: the env's control period (s).
 
     Returns:
-        A :class:`~agents.resolve.ResolvedPolicy`, with ``predict``.
+        A :class:`~ballbeam_gym.agents.resolve.ResolvedPolicy`, with ``predict``.
 
     Raises:
-        agents.resolve.PolicySpecError: (a ``ValueError``) for a spec that names nothing usable.
+        ballbeam_gym.agents.resolve.PolicySpecError: (a ``ValueError``) for a spec that names nothing usable.
     """
     from .resolve import resolve_policy
 

@@ -1,7 +1,7 @@
 """Export the deterministic actor of a Stable-Baselines3 model to a :class:`LearnedPolicy`.
 
 Supported: SAC and TD3 (an MLP squashed by tanh) and PPO (an MLP whose Gaussian mean is clipped to
-the action box), each with a plain ``MlpPolicy`` on the features of :mod:`agents.features`. The
+the action box), each with a plain ``MlpPolicy`` on the features of :mod:`ballbeam_gym.agents.features`. The
 tests compare the exported policy with the model's own ``predict(deterministic=True)``.
 """
 
@@ -81,7 +81,7 @@ def export_sb3(
         weights, acts, clip = actor_layers([policy.actor.latent_pi, policy.actor.mu])
         if clip is not None:
             raise ValueError(
-                "cannot export SAC with gSDE (its clip) to format 1; see agents.rig_train"
+                "cannot export SAC with gSDE (its clip) to format 1; see ballbeam_gym.agents.rig_train"
             )
         output = "tanh"
     elif name == "TD3":

@@ -1,7 +1,7 @@
 """What a learned agent sees and does: the fixed observation features and the action scale.
 
-Training (:mod:`agents.train`, and RL Zoo through :class:`FeatureWrapper`) and inference
-(:class:`agents.policy.LearnedPolicy`) all go through these two functions, so whatever
+Training (:mod:`ballbeam_gym.agents.train`, and RL Zoo through :class:`FeatureWrapper`) and inference
+(:class:`ballbeam_gym.agents.policy.LearnedPolicy`) all go through these two functions, so whatever
 normalisation an agent learned with travels with it.
 
 Features of a ``BallBeam-v0`` observation ``[x1, x2, x3, x4, y_d]`` (all O(1) on the beam):
@@ -91,7 +91,7 @@ class FeatureWrapper(
     Observations become their features (a ``Box`` of :func:`feature_bounds`), and an action a in
     ``Box(-1, 1, (1,))`` drives the motor with ``volts(a, u_max)``. This is the ``env_wrapper`` of
     the RL Zoo files ``agents/hyperparams/*.yml``, so that an RL Zoo run trains on what
-    ``python -m agents.train`` trains on; :mod:`agents.resolve` recognises it in a run's
+    ``python -m ballbeam_gym.agents.train`` trains on; :mod:`ballbeam_gym.agents.resolve` recognises it in a run's
     ``config.yml`` and feeds such a model features.
 
     Args:

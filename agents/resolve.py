@@ -15,9 +15,9 @@ API name policies the same way. A spec is ``[LABEL=]TARGET[:key=value]...``:
 * an RL Zoo run folder, ``logs/<algo>/<env>_<n>``: its model, the env kwargs (``frame_skip``) of
   its ``args.yml`` and ``config.yml``, its ``vecnormalize.pkl`` when present; option
   ``model=last`` (default, as RL Zoo's ``enjoy``) or ``best``;
-* an ``agents.train`` run folder or export stem (``runs/sac``, ``runs/sac/policy``): the exported
+* an ``ballbeam_gym.agents.train`` run folder or export stem (``runs/sac``, ``runs/sac/policy``): the exported
   ``policy.npz`` / ``policy.json``;
-* ``path/tuned.json``: a tuned controller configuration (see :mod:`controllers.tuned`).
+* ``path/tuned.json``: a tuned controller configuration (see :mod:`ballbeam_gym.controllers.tuned`).
 
 ``LABEL`` names the row in tables (default: the target's name). Values are Python literals
 (``pole=4``, ``k=(0.5,1,30,30)``) or plain strings. Every spec is checked before any episode runs:
@@ -45,8 +45,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from controllers.base import check_dt, episode_starts
+from ballbeam_gym.controllers.base import check_dt, episode_starts
 
 __all__ = [
     "HoldPolicy",
@@ -63,7 +62,7 @@ _OPTION = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)=(.*)$")
 _MODULE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 _PROBE_OBS = np.array([0.3, 0.0, 0.0, 0.0, 0.2], dtype=np.float32)
 #: Observation layouts of a model: ``RAW``, the env's own observations with volts as actions (a
-#: model trained on ``BallBeam-v0`` itself); ``FEATURES``, the features of :mod:`agents.features`
+#: model trained on ``BallBeam-v0`` itself); ``FEATURES``, the features of :mod:`ballbeam_gym.agents.features`
 #: with actions in [-1, 1] (a model trained through ``FeatureVecEnv`` or ``FeatureWrapper``). A
 #: zip's action space tells them apart: [-1, 1] means ``FEATURES``.
 RAW = "raw"
@@ -194,7 +193,7 @@ class SB3Policy:
     Args:
         model: anything with SB3's ``predict``.
         layout: ``"raw"`` (the model saw the env's observations and acts in volts) or
-            ``"features"`` (it saw :func:`agents.features.features` and acts in [-1, 1]).
+            ``"features"`` (it saw :func:`ballbeam_gym.agents.features.features` and acts in [-1, 1]).
         u_max: the supply (V), for the ``"features"`` layout.
         normalize: an SB3 ``VecNormalize`` whose observation statistics the model was trained
             with, or None.
@@ -281,8 +280,8 @@ class ResolvedPolicy:
 # --- the kinds of target ---------------------------------------------------------------------------
 def builtin_names() -> list[str]:
     """Every built-in name: the classical controllers, the shipped agents, the tuned configurations."""
-    from controllers import CONTROLLERS
-    from controllers.tuned import tuned_names
+    from ballbeam_gym.controllers import CONTROLLERS
+    from ballbeam_gym.controllers.tuned import tuned_names
 
     from . import available
 
@@ -294,8 +293,8 @@ def _fail(spec: ParsedSpec, message: str) -> PolicySpecError:
 
 
 def _builtin(spec: ParsedSpec, dt: float) -> tuple[Any, str, dict[str, Any]] | None:
-    from controllers import CONTROLLERS
-    from controllers.tuned import load_tuned, tuned_names
+    from ballbeam_gym.controllers import CONTROLLERS
+    from ballbeam_gym.controllers.tuned import load_tuned, tuned_names
 
     from . import available, load
 
@@ -523,10 +522,10 @@ def _zoo(spec: ParsedSpec, folder: Path, dt: float) -> tuple[Any, dict[str, Any]
     wrapper = config.get("env_wrapper")
     defaults: dict[str, Any] = {"frame_skip": int(env_kwargs.get("frame_skip", 1))}
     if wrapper:
-        if str(wrapper) != "agents.features.FeatureWrapper":
+        if str(wrapper) != "ballbeam_gym.agents.features.FeatureWrapper":
             raise _fail(
                 spec,
-                f"the run wraps its env in {wrapper!r}; only agents.features.FeatureWrapper is supported",
+                f"the run wraps its env in {wrapper!r}; only ballbeam_gym.agents.features.FeatureWrapper is supported",
             )
         defaults["obs"] = FEATURES
     if args.get("algo"):
@@ -574,7 +573,7 @@ def _path(spec: ParsedSpec, dt: float) -> tuple[Any, str, dict[str, Any]] | None
             return policy, "zoo", info
         raise _fail(
             spec,
-            f"{path} is a folder but neither an RL Zoo run (<env>/config.yml) nor an agents.train "
+            f"{path} is a folder but neither an RL Zoo run (<env>/config.yml) nor a ballbeam_gym.agents.train "
             "run (policy.npz and policy.json)",
         )
     if path.suffix == ".zip":
@@ -583,7 +582,7 @@ def _path(spec: ParsedSpec, dt: float) -> tuple[Any, str, dict[str, Any]] | None
         policy, info = _sb3_zip(spec, path, dt)
         return policy, "sb3", info
     if path.suffix == ".json" and path.is_file() and not path.with_suffix(".npz").is_file():
-        from controllers.tuned import load_tuned_file
+        from ballbeam_gym.controllers.tuned import load_tuned_file
 
         controller, info = load_tuned_file(path, dt=dt, **spec.options)
         return controller, "tuned", info
@@ -663,7 +662,7 @@ def resolve_policy(spec: str | ParsedSpec, dt: float = 0.001) -> ResolvedPolicy:
     if found is None:
         raise PolicySpecError(
             f"policy spec {parsed.text!r}: {parsed.target!r} is not a built-in name (valid: "
-            f"{builtin_names()}), an existing file or folder (.zip, RL Zoo run, agents.train run, "
+            f"{builtin_names()}), an existing file or folder (.zip, RL Zoo run, ballbeam_gym.agents.train run, "
             "tuned .json), or module:attr"
         )
     policy, kind, info = found

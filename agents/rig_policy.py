@@ -1,12 +1,12 @@
 """Agents for the rig: smoothed, history-aware and residual policies in NumPy (format 2).
 
-The shipped agents of :mod:`agents.policy` (format 1) map one observation to a voltage and hold it
+The shipped agents of :mod:`ballbeam_gym.agents.policy` (format 1) map one observation to a voltage and hold it
 for 20 ms. The agents of this module were trained on the 1 ms env under the rig model
-(:mod:`agents.smooth`, :mod:`agents.rig_train`) and carry more at inference, all of it in the
+(:mod:`ballbeam_gym.agents.smooth`, :mod:`ballbeam_gym.agents.rig_train`) and carry more at inference, all of it in the
 ``predict`` state rows (:attr:`RigInterface.state_fields`), so one policy object serves any number
 of envs and a batch equals its rows one by one:
 
-* **what the network sees** (:attr:`RigSpec.observation`): the features (:func:`agents.features.features`)
+* **what the network sees** (:attr:`RigSpec.observation`): the features (:func:`ballbeam_gym.agents.features.features`)
   of the last measurement, as the format-1 agents, or of the mean of the measurements since the
   previous decision (``"mean"``: the 20 samples of a hold averaged, a decimation filter against the
   rig's position noise), or both; then the features of the ``history`` previous decisions' windows;
@@ -23,7 +23,7 @@ of envs and a batch equals its rows one by one:
 The decision is taken every ``agent_dt`` (20 ms) and held (zero-order hold) over the env's
 ``dt``; the window, the history, the held output and the base controller's state are columns of
 the state. :class:`RigInterface` is this bookkeeping without a network, which the training envs of
-:mod:`agents.smooth` run too, so training and inference compute the network's input and the volts
+:mod:`ballbeam_gym.agents.smooth` run too, so training and inference compute the network's input and the volts
 with the same code.
 
 **Files.** ``<name>.npz``: the actor's layers ``W0, b0, W1, b1, ...`` (``allow_pickle=False``).
@@ -34,7 +34,7 @@ clips the mean to +-2 before the tanh; null for none), ``agent_dt`` (s), ``u_max
 and the provenance (``algo``, ``command``, ``timesteps``, ``train_seconds``, ``config``, ...).
 
 Example:
-    >>> from agents.rig_policy import load_rig
+    >>> from ballbeam_gym.agents.rig_policy import load_rig
     >>> policy = load_rig("sac-rig")                        # doctest: +SKIP
     >>> u, state = policy.predict([0.38, 0, 0, 0, 0.2])     # doctest: +SKIP
 """
@@ -49,9 +49,8 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-
-from controllers import CONTROLLERS
-from controllers.base import Controller, Policy, check_dt
+from ballbeam_gym.controllers import CONTROLLERS
+from ballbeam_gym.controllers.base import Controller, Policy, check_dt
 
 from .features import FEATURE_SCALE, FEATURE_SHIFT, features
 from .policy import (
@@ -202,12 +201,14 @@ class RigSpec:
 
         Raises:
             ValueError: for unknown keys, bad values, or a feature scaling other than this
-                version's :mod:`agents.features`.
+                version's :mod:`ballbeam_gym.agents.features`.
         """
         data = dict(data)
         for key, fixed in (("feature_shift", FEATURE_SHIFT), ("feature_scale", FEATURE_SCALE)):
             if key in data and not np.allclose(data.pop(key), fixed, rtol=0.0, atol=0.0):
-                raise ValueError(f"{key} differs from agents.features' {fixed.tolist()}")
+                raise ValueError(
+                    f"{key} differs from ballbeam_gym.agents.features' {fixed.tolist()}"
+                )
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - names
         if unknown:
@@ -237,7 +238,7 @@ class RigInterface:
     controller takes its step); at a decision, :meth:`decision_input` (the network's input) and
     :meth:`commit` (the network's action becomes the held output; the history moves on; the
     window empties); then :meth:`voltage`. :class:`RigPolicy` runs this every ``dt``;
-    :class:`agents.smooth.RigHoldVecEnv` runs it over the 1 ms env during training.
+    :class:`ballbeam_gym.agents.smooth.RigHoldVecEnv` runs it over the 1 ms env during training.
 
     Args:
         spec: the agent's spec.
@@ -567,7 +568,7 @@ class RigPolicy(Policy):
 def load_policy_files(
     path: str | Path, dt: float = 0.001, hint: str = ""
 ) -> LearnedPolicy | RigPolicy:
-    """Either format's files: format 1 a :class:`~agents.policy.LearnedPolicy`, 2 a :class:`RigPolicy`.
+    """Either format's files: format 1 a :class:`~ballbeam_gym.agents.policy.LearnedPolicy`, 2 a :class:`RigPolicy`.
 
     Args:
         path: file stem.
@@ -605,7 +606,7 @@ def load_rig(name: str, dt: float = 0.001) -> RigPolicy:
     if name not in names:
         raise ValueError(f"unknown rig agent {name!r}; shipped rig agents are {names}")
     hint = (
-        f"Retrain it with `python -m agents.rig_train --config {name} --out runs/{name} "
+        f"Retrain it with `python -m ballbeam_gym.agents.rig_train --config {name} --out runs/{name} "
         f"--ship {name}` (see the README, 'Rig agents')."
     )
     return RigPolicy.from_files(RIG_SHIPPED_DIR / name, dt=dt, hint=hint)

@@ -12,7 +12,7 @@ Measured with the project's own evaluation (:func:`ballbeam_gym.lab.runner.run_e
   :data:`BEAM_RATE_BAR_RAD_S`;
 
 and in both: the ball within ±3.6 mm of y_d from 8 s on (18 s in case 4, after the disturbance),
-the beam never on a stop, no early end (:func:`agents.quality.bar_holds`).
+the beam never on a stop, no early end (:func:`ballbeam_gym.agents.quality.bar_holds`).
 """
 
 from __future__ import annotations
@@ -125,7 +125,7 @@ def rig_bar(policy: Any, reference: dict[int, dict[str, Any]] | None = None) -> 
         numbers and ``"checks"``, ``{check: bool}``.
     """
     if reference is None:
-        from controllers import TSFADSC
+        from ballbeam_gym.controllers import TSFADSC
 
         reference = rig_metrics(TSFADSC(), noise=True)
     out: dict[str, Any] = {}

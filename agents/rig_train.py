@@ -1,7 +1,7 @@
 """Train a rig agent (smooth, history-aware, or residual) on the 1 ms rig model and export it.
 
-    python -m agents.rig_train --config sac-rig --out runs/sac-rig --ship sac-rig
-    python -m agents.rig_train --config residual-tsfadsc --timesteps 50000 --out runs/res
+    python -m ballbeam_gym.agents.rig_train --config sac-rig --out runs/sac-rig --ship sac-rig
+    python -m ballbeam_gym.agents.rig_train --config residual-tsfadsc --timesteps 50000 --out runs/res
 
 A config is one of this project's YAML files ``agents/rig_configs/<name>.yml`` (or a path):
 
@@ -9,15 +9,15 @@ A config is one of this project's YAML files ``agents/rig_configs/<name>.yml`` (
 |-----|------|
 | ``algo`` | ``sac``, ``td3`` or ``tqc`` (sb3_contrib) |
 | ``n_timesteps``, ``n_envs``, ``eval_freq`` | decisions in all, envs in parallel, decisions between evaluations |
-| ``agent`` | the :class:`~agents.rig_policy.RigSpec`: observation, history, action map, residual |
-| ``objective`` | :class:`~agents.smooth.RigHoldVecEnv`'s ``rate_l1``, ``rate_l2``, ``output_l2`` |
+| ``agent`` | the :class:`~ballbeam_gym.agents.rig_policy.RigSpec`: observation, history, action map, residual |
+| ``objective`` | :class:`~ballbeam_gym.agents.smooth.RigHoldVecEnv`'s ``rate_l1``, ``rate_l2``, ``output_l2`` |
 | ``rig`` | :class:`~ballbeam_gym.wrappers.RigVectorWrapper`'s arguments (``noise``, ``delay_steps``) |
 | ``env_kwargs`` | the 1 ms :class:`~ballbeam_gym.vector_env.BallBeamVectorEnv`'s (``frame_skip`` is 1) |
 | ``policy_kwargs``, ``algo_kwargs`` | the algorithm's (``use_sde`` for gSDE, ``gradient_steps``, ...) |
 | ``action_noise`` | ``null``, ``{type: normal, std}`` or ``{type: ornstein-uhlenbeck, std, theta}`` |
 | ``zero_init_output`` | start the actor's last layer at zero: a residual starts as its base controller |
 
-Training runs :class:`~agents.smooth.RigHoldVecEnv` over ``SB3VecEnv.make(n_envs, rig=...,
+Training runs :class:`~ballbeam_gym.agents.smooth.RigHoldVecEnv` over ``SB3VecEnv.make(n_envs, rig=...,
 frame_skip=1, **env_kwargs)``: the agent decides every 20 ms and its output is held over the
 1 ms rig. An ``EvalCallback`` scores the deterministic policy every ``eval_freq`` decisions on
 :data:`VALIDATION_EPISODES` (under the config's rig, seeded: not the holdout suite's episodes nor
@@ -332,7 +332,7 @@ def ship(stem: str | Path, name: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(
-        prog="python -m agents.rig_train", description=__doc__.split("\n\n")[0]
+        prog="python -m ballbeam_gym.agents.rig_train", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--config", required=True, help="a name in agents/rig_configs or a path")
     parser.add_argument("--timesteps", type=int, default=None, help="default: the config's")
@@ -348,7 +348,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     cfg = load_config(args.config)
     out = args.out or f"runs/{cfg['name']}"
-    command = "python -m agents.rig_train " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = "python -m ballbeam_gym.agents.rig_train " + " ".join(
+        argv if argv is not None else sys.argv[1:]
+    )
     stem = train(
         cfg, out, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
         eval_freq=args.eval_freq, progress_bar=args.progress, verbose=args.verbose,

@@ -2,8 +2,8 @@
 
 :class:`RigHoldVecEnv` turns a 1 ms :class:`~ballbeam_gym.sb3.SB3VecEnv` (under the rig model:
 ``SB3VecEnv.make(n, rig={"noise": True, "delay_steps": (0, 3)}, frame_skip=1, ...)``) into the env
-an agent deciding every 20 ms sees. It runs the agent's :class:`~agents.rig_policy.RigInterface`
-(the code :class:`~agents.rig_policy.RigPolicy` runs at inference): per 1 ms measurement
+an agent deciding every 20 ms sees. It runs the agent's :class:`~ballbeam_gym.agents.rig_policy.RigInterface`
+(the code :class:`~ballbeam_gym.agents.rig_policy.RigPolicy` runs at inference): per 1 ms measurement
 ``observe``; at a decision ``decision_input`` (the observation SB3 gets) and ``commit`` (SB3's
 action becomes the held output: direct, low-pass or incremental, or a residual's correction);
 the ``voltage`` goes to the env. So the policy trains on the 1 ms rig, sensor filters and delay
@@ -31,7 +31,7 @@ with its own first decision at t = 0.
 
 Example:
     >>> from ballbeam_gym.sb3 import SB3VecEnv
-    >>> from agents.rig_policy import RigInterface, RigSpec
+    >>> from ballbeam_gym.agents.rig_policy import RigInterface, RigSpec
     >>> venv = SB3VecEnv.make(4, rig={"noise": True, "delay_steps": (0, 3)}, frame_skip=1)
     >>> env = RigHoldVecEnv(venv, RigInterface(RigSpec(action="lowpass", lowpass_alpha=0.3)))
     >>> obs = env.reset()

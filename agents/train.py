@@ -1,17 +1,17 @@
 """Train a Stable-Baselines3 agent on ``BallBeam-v0`` and export it as a shippable policy.
 
-    python -m agents.train --algo sac --timesteps 200000 --seed 0 --out runs/sac
+    python -m ballbeam_gym.agents.train --algo sac --timesteps 200000 --seed 0 --out runs/sac
 
 Hyperparameters come from ``agents/hyperparams/<algo>.yml`` or ``--hyperparams``: RL Zoo's files,
 which ``python -m rl_zoo3.train`` reads unchanged (see :func:`load_hyperparams` for the keys).
 Training runs ``n_envs`` envs at once on :class:`~ballbeam_gym.sb3.SB3VecEnv` (the batched vector
-env) with the features and action scale of :mod:`agents.features` (what the files' ``env_wrapper``,
-:class:`~agents.features.FeatureWrapper`, does for RL Zoo), randomised starts, setpoints, balls and
+env) with the features and action scale of :mod:`ballbeam_gym.agents.features` (what the files' ``env_wrapper``,
+:class:`~ballbeam_gym.agents.features.FeatureWrapper`, does for RL Zoo), randomised starts, setpoints, balls and
 disturbance pulses (the ``env_kwargs`` of the file). An ``EvalCallback`` scores the deterministic
 policy every :data:`EVAL_FREQ` env steps (``--eval-freq``) on the paper's cases 1-4 and four other
 episodes (:data:`EVAL_EPISODES`) and keeps the best model. The run directory gets the
 SB3 model (``final_model.zip``, ``best_model.zip``), the evaluation log, optional TensorBoard logs,
-and the exported best policy (``policy.npz`` / ``policy.json``) that :func:`agents.load` reads;
+and the exported best policy (``policy.npz`` / ``policy.json``) that :func:`ballbeam_gym.agents.load` reads;
 ``--ship NAME`` also copies it into the package as the shipped agent ``NAME``.
 """
 
@@ -60,11 +60,11 @@ _ZOO_ONLY_KEYS = (
     "normalize", "frame_stack", "vec_env_wrapper", "callback", "monitor_kwargs",
 )  # fmt: skip
 #: The env wrapper of the shipped files; this trainer applies its batched twin, FeatureVecEnv.
-_FEATURE_WRAPPER = "agents.features.FeatureWrapper"
+_FEATURE_WRAPPER = "ballbeam_gym.agents.features.FeatureWrapper"
 
 
 class FeatureVecEnv(VecEnvWrapper):
-    """Observations to features, normalised actions in [-1, 1] to volts (:mod:`agents.features`).
+    """Observations to features, normalised actions in [-1, 1] to volts (:mod:`ballbeam_gym.agents.features`).
 
     Args:
         venv: a VecEnv of ``BallBeam-v0``.
@@ -101,8 +101,8 @@ def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any
     The file is one of RL Zoo's: a block per env id whose keys are RL Zoo's (``n_timesteps``,
     ``policy``, ``n_envs``, ``env_kwargs``, ``policy_kwargs``, ``noise_type``/``noise_std``,
     ``env_wrapper``) or the algorithm's constructor arguments. This trainer always trains on the
-    features of :mod:`agents.features`, so ``env_wrapper`` may only name
-    :class:`~agents.features.FeatureWrapper`; RL Zoo's ``normalize``, ``frame_stack``,
+    features of :mod:`ballbeam_gym.agents.features`, so ``env_wrapper`` may only name
+    :class:`~ballbeam_gym.agents.features.FeatureWrapper`; RL Zoo's ``normalize``, ``frame_stack``,
     ``vec_env_wrapper``, ``callback`` and ``monitor_kwargs`` are RL Zoo's alone.
 
     Args:
@@ -132,20 +132,20 @@ def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any
     unsupported = sorted(set(hp) & set(_ZOO_ONLY_KEYS))
     if unsupported:
         raise ValueError(
-            f"{file}: {unsupported} are RL Zoo settings that python -m agents.train does not "
+            f"{file}: {unsupported} are RL Zoo settings that python -m ballbeam_gym.agents.train does not "
             "implement; train such a file with python -m rl_zoo3.train"
         )
     wrapper = hp.get("env_wrapper")
     if wrapper is not None and wrapper != _FEATURE_WRAPPER:
         raise ValueError(
-            f"{file}: env_wrapper {wrapper!r} is not supported; python -m agents.train always "
+            f"{file}: env_wrapper {wrapper!r} is not supported; python -m ballbeam_gym.agents.train always "
             f"trains on the features of {_FEATURE_WRAPPER} (set that, or leave env_wrapper out)"
         )
     return hp
 
 
 #: The episodes that pick the best model: the paper's cases 1-4 and four validation episodes with
-#: other starts, setpoints and balls (not those of :data:`agents.quality.OFF_CASE_SCENARIOS`).
+#: other starts, setpoints and balls (not those of :data:`ballbeam_gym.agents.quality.OFF_CASE_SCENARIOS`).
 EVAL_EPISODES: dict[str, list[Any]] = {
     "x0": [[0.38, 0, 0, 0], [0.38, 0, -0.0873, 0], [0.38, 0, 0, 0], [0.38, 0, 0, 0],
            [0.1, 0, 0.05, 0], [0.3, 0.05, -0.03, 0], [0.2, 0, 0.0, 0], [0.05, 0, -0.02, 0]],
@@ -268,7 +268,7 @@ def ship(stem: str | Path, name: str, folder: Path = SHIPPED_DIR) -> None:
     """Copy an exported policy (``.npz`` and ``.json``) into ``folder`` as the agent ``name``.
 
     ``folder`` is ``agents/shipped`` for the format-1 agents, ``agents/shipped/rig`` for the
-    rig agents (:func:`agents.rig_train.ship`).
+    rig agents (:func:`ballbeam_gym.agents.rig_train.ship`).
     """
     folder.mkdir(parents=True, exist_ok=True)
     for suffix in (".npz", ".json"):
@@ -278,7 +278,7 @@ def ship(stem: str | Path, name: str, folder: Path = SHIPPED_DIR) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(
-        prog="python -m agents.train", description=__doc__.split("\n\n")[0]
+        prog="python -m ballbeam_gym.agents.train", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--algo", choices=sorted(ALGORITHMS), required=True)
     parser.add_argument(
@@ -302,7 +302,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-v", "--verbose", type=int, default=0)
     args = parser.parse_args(argv)
     out = args.out or f"runs/{args.algo}"
-    command = "python -m agents.train " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = "python -m ballbeam_gym.agents.train " + " ".join(
+        argv if argv is not None else sys.argv[1:]
+    )
     stem = train(
         args.algo,
         args.timesteps,

@@ -6,7 +6,7 @@ operators and the functions of this module. Called with Python floats (one env, 
 they run on :mod:`math` at a few hundred nanoseconds per equation; called with arrays (a batch of
 envs or observations) they run on NumPy ufuncs; called with CasADi symbols (``SX``, ``MX``, ``DM``)
 they build CasADi expressions, which is how the model-predictive controller
-(:mod:`controllers.nmpc`) gets its prediction model from the same source. :mod:`ballbeam_gym._numba`
+(:mod:`ballbeam_gym.controllers.nmpc`) gets its prediction model from the same source. :mod:`ballbeam_gym._numba`
 registers scalar implementations of the same functions with Numba, so the equations also compile
 unchanged into the vector environment's optional accelerated kernel.
 

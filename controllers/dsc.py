@@ -25,7 +25,7 @@ class DSC(Controller):
     """The conventional DSC of (11)-(19), completed as (50)-(58) without the adaptive terms.
 
     Per sample, with y_d read from the observation and ẏ_d estimated from its samples
-    (:func:`~controllers.base.reference_derivatives`; 0 for a constant setpoint):
+    (:func:`~ballbeam_gym.controllers.base.reference_derivatives`; 0 for a constant setpoint):
 
     * ``S1 = x1 - y_d``, ``x̄2 = -k1 S1 + ẏ_d`` (11), (14); filter (15) gives x_2d, x_2d';
     * ``S2 = x2 - x_2d``, ``f = (A x1 x4^2 - x_2d' + k2 S2) / (A g)``, ``x̄3 = asin(f)`` (16), (19);

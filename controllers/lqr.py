@@ -56,7 +56,7 @@ class LQR(Controller):
 
     ``u = u_eq(y_d) - K [x1 - y_d, x2 - ẏ_d, x3 - x3_ref, x4]`` with ``u_eq(y_d) = (E + F y_d) / C``,
     ``x3_ref = -ÿ_d / (A g)`` (the beam angle that gives the ball the setpoint's acceleration;
-    ẏ_d, ÿ_d estimated from the observed setpoint by :func:`~controllers.base.reference_derivatives`,
+    ẏ_d, ÿ_d estimated from the observed setpoint by :func:`~ballbeam_gym.controllers.base.reference_derivatives`,
     both 0 for a constant one) and K the
     discrete-time LQR gain (zero-order hold at dt, :func:`scipy.linalg.solve_discrete_are`) for
     the Jacobians of (7) at ``x = [design_target, 0, 0, 0]``. No integral action: with another

@@ -153,7 +153,7 @@ class NMPC(Controller):
     **Fallback.** When the solver fails (no convergence within ``max_iter``, an infeasible problem,
     a non-finite solution or an exception), the voltage is
     ``u_eq(y_d) - K [x1 - y_d, x2, x3, x4] - d̂``, saturated, with K the gain of
-    :class:`~controllers.lqr.LQR` at T_s on the same design parameters (its Bryson weights; alone
+    :class:`~ballbeam_gym.controllers.lqr.LQR` at T_s on the same design parameters (its Bryson weights; alone
     it balances cases 1-4). The row's ``fallbacks`` count goes up by one, ``status`` says why
     (:data:`STATUS`), and the next solve starts cold. No NaN leaves the controller.
 
@@ -557,7 +557,7 @@ class NMPC(Controller):
     def _fallback_voltage(self, x: list[float], y_d: float, d_hat: float) -> float:
         """The safe law: ``u_eq(y_d) - K [x1 - y_d, x2, x3, x4] - d̂``, saturated.
 
-        K is the gain of :class:`~controllers.lqr.LQR` at the control period on the same design
+        K is the gain of :class:`~ballbeam_gym.controllers.lqr.LQR` at the control period on the same design
         parameters (its Bryson weights).
         """
         k1, k2, k3, k4 = self._fallback_gain

@@ -27,7 +27,7 @@ class SMC(Controller):
     does not give the comparison controller's equations, so this is a design in that line of work.
 
     Surface on the full state, with e = x1 - y_d and ẏ_d, ÿ_d estimated from the observed
-    setpoint (:func:`~controllers.base.reference_derivatives`; 0 for a constant setpoint):
+    setpoint (:func:`~ballbeam_gym.controllers.base.reference_derivatives`; 0 for a constant setpoint):
 
     ``s = x4 + gamma1 (x3 - x3_ref) + gamma2 (x2 - ẏ_d) + gamma3 e`` with ``x3_ref = -ÿ_d / (A g)``,
     the beam angle that gives the ball the setpoint's acceleration (its own derivative, from y_d's

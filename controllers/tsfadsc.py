@@ -25,7 +25,7 @@ class TSFADSC(Controller):
     """The TSFADSC of (30)-(59).
 
     Per sample, with y_d read from the observation, ẏ_d estimated from its samples
-    (:func:`~controllers.base.reference_derivatives`; 0 for a constant setpoint) and ``sw`` the
+    (:func:`~ballbeam_gym.controllers.base.reference_derivatives`; 0 for a constant setpoint) and ``sw`` the
     switching function:
 
     * ``S1 = x1 - y_d``, ``x̄2 = -k1 S1 + ẏ_d - rho_1 sw(S1)`` (30), (34); filter (37);

@@ -15,7 +15,7 @@ and where they came from (``scripts/tune.py`` writes them; see the README, "Fair
 ```
 
 The shipped ones live in ``controllers/configs/<name>.json`` and load by name (``smc-tuned``)
-through the policy resolver (:func:`agents.resolve.resolve_policy`); any other file loads by path.
+through the policy resolver (:func:`ballbeam_gym.agents.resolve.resolve_policy`); any other file loads by path.
 The files hold plain JSON, so loading one runs no code. The defaults of every controller stay the
 paper's (or, for SMC, LQR and NMPC, this project's documented ones).
 """

@@ -21,6 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
+from ballbeam_gym.controllers import DSC, LQR, SMC, TSFADSC
 from tqdm import tqdm
 
 from ballbeam_gym.lab.benchmark import (
@@ -34,7 +35,6 @@ from ballbeam_gym.lab.benchmark import (
     vector_throughput,
 )
 from ballbeam_gym.lab.cli import positive_int
-from controllers import DSC, LQR, SMC, TSFADSC
 
 
 def _bar(items, desc):
@@ -133,8 +133,9 @@ def nmpc_section(repeats: int) -> None:
     if importlib.util.find_spec("casadi") is None:
         print('(skipped: NMPC needs CasADi, pip install "ballbeam-tsfadsc[mpc]")\n')
         return
+    from ballbeam_gym.controllers import NMPC
+
     from ballbeam_gym.lab.nmpc_timing import solve_time_stats
-    from controllers import NMPC
 
     ctrl = NMPC(dt=0.02)  # the env at the NMPC's 20 ms: the same solves, fewer hold steps
     print(f"({ctrl!r}; perf_counter around each solver call; Pendulum-v1 timed between cases)")
@@ -174,7 +175,7 @@ def nmpc_section(repeats: int) -> None:
 
 
 def suites_section(repeats: int) -> None:
-    from agents.resolve import builtin_names
+    from ballbeam_gym.agents.resolve import builtin_names
 
     specs = builtin_names()
     fast = [s for s in specs if s != "nmpc"]

@@ -25,7 +25,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.resolve import builtin_names
+from ballbeam_gym.agents.resolve import builtin_names
+
 from ballbeam_gym.lab import runner
 from ballbeam_gym.lab.benchmark import pendulum_step_time
 from ballbeam_gym.lab.cli import (

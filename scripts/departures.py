@@ -16,11 +16,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
+from ballbeam_gym.controllers import TSFADSC
 from tqdm import tqdm
 
 from ballbeam_gym.lab.metrics import BAND_M, metrics
 from ballbeam_gym.lab.rollout import rollout_batch
-from controllers import TSFADSC
 
 VARIANTS = {
     "default (saturation, limit at the stops)": {},

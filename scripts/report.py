@@ -15,7 +15,7 @@ Runs, for the report in ``--out``/report.md:
 * TSFADSC's adaptive-law variants on the holdout suite and the sweep;
 * the robustness sweep (``--sweep-episodes`` Monte-Carlo episodes) of the classical controllers
   and the shipped agents, with Wilson intervals per band of impulse;
-* the learned policies on the rig (:func:`agents.rig_report.rig_study`): the smoothness bars on the
+* the learned policies on the rig (:func:`ballbeam_gym.agents.rig_report.rig_study`): the smoothness bars on the
   paper's cases under the rig model, noise off and on and on the consistent plant, and the holdout
   suite by episode group.
 
@@ -35,9 +35,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import itertools
 
-from agents.resolve import builtin_names
-from agents.rig_report import DEFAULT_POLICIES as RIG_POLICIES
-from agents.rig_report import SMOOTHNESS_COLUMNS, rig_study
+from ballbeam_gym.agents.resolve import builtin_names
+from ballbeam_gym.agents.rig_report import DEFAULT_POLICIES as RIG_POLICIES
+from ballbeam_gym.agents.rig_report import SMOOTHNESS_COLUMNS, rig_study
+from ballbeam_gym.controllers import CONTROLLERS
+from ballbeam_gym.controllers.tuned import tuned_names
+
 from ballbeam_gym.lab.cli import (
     add_executor_arguments,
     command_line,
@@ -59,8 +62,6 @@ from ballbeam_gym.lab.studies import (
     sensitivity_axes,
 )
 from ballbeam_gym.lab.suites import get_suite
-from controllers import CONTROLLERS
-from controllers.tuned import tuned_names
 
 ADAPTATIONS = ("paper", "sigma", "dead_zone", "projection")
 
@@ -168,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     adaptation_text = (
         "TSFADSC's adaptive laws rho_i' = beta_i |S_i| only grow. The robust modifications "
-        "(controllers.TSFADSC(adaptation=...)), measured on the holdout suite and on the sweep "
+        "(ballbeam_gym.controllers.TSFADSC(adaptation=...)), measured on the holdout suite and on the sweep "
         f"({args.sweep_episodes} episodes, seed {args.seed}); 95 % Wilson intervals:\n\n"
         + _table(
             [
@@ -270,11 +271,11 @@ def main(argv: list[str] | None = None) -> int:
     classical = [s for s in rig_specs if s in CONTROLLERS]
     rig_text = (
         "The classical controllers, the first agents (trained on the plain 1 ms model) and the "
-        "rig agents (`python -m agents.rig_train`: trained under the rig model with noise and "
+        "rig agents (`python -m ballbeam_gym.agents.rig_train`: trained under the rig model with noise and "
         "0-3 ms of delay, the ball, the motor constants (+-15 %) and, in 30 % of the episodes, "
         "the power-consistent plant randomised, and a price on the voltage's rate) on the paper's "
         "cases under the rig model, with the noise off and on and on the consistent plant, and on "
-        "the holdout suite (`python -m agents.rig_report` writes the same tables with a "
+        "the holdout suite (`python -m ballbeam_gym.agents.rig_report` writes the same tables with a "
         "scorecard). The targets: holdout success whose interval overlaps or exceeds the best "
         "classical controller's; under the default rig the voltage's total variation at most "
         "38 V/s (SMC's in case 1); with the noise on the integral of u^2 at most 1.5 times "

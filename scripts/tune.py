@@ -7,7 +7,7 @@
 
 The tuning distribution, the objective, the pruning and the budget are documented in
 ``ballbeam_gym.lab.tuning``. ``--export`` writes the best complete trial as a tuned configuration
-(``controllers.tuned``) with its provenance; it then loads by name (``tsfadsc-tuned``) in every
+(``ballbeam_gym.controllers.tuned``) with its provenance; it then loads by name (``tsfadsc-tuned``) in every
 script. Several tuner processes may share one study (same ``--storage`` and ``--study``).
 """
 
@@ -20,7 +20,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.resolve import PolicySpecError, parse_spec
+from ballbeam_gym.agents.resolve import PolicySpecError, parse_spec
+
 from ballbeam_gym.lab.cli import (
     add_executor_arguments,
     command_line,
@@ -135,8 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     best = study.best_trial
     print(f"best: trial {best.number}, J = {best.value:.4f}, {best.params}")
     if args.export:
-        from controllers.space import build_kwargs
-        from controllers.tuned import write_tuned
+        from ballbeam_gym.controllers.space import build_kwargs
+        from ballbeam_gym.controllers.tuned import write_tuned
 
         cls, space = controller_space(name)
         params = {

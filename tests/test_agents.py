@@ -1,19 +1,19 @@
 import json
 import shutil
 
+import ballbeam_gym.agents
 import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from ballbeam_gym.agents.features import features
+from ballbeam_gym.agents.policy import LearnedPolicy, PolicyFileError
+from ballbeam_gym.agents.quality import bar_holds
+from ballbeam_gym.agents.train import ALGORITHMS, HYPERPARAMS_DIR, train
 from numpy.testing import assert_allclose, assert_array_equal
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-import agents
-from agents.features import features
-from agents.policy import LearnedPolicy, PolicyFileError
-from agents.quality import bar_holds
-from agents.train import ALGORITHMS, HYPERPARAMS_DIR, train
 from ballbeam_gym.lab.rollout import rollout
 
 BEST = "sac"  # the best shipped policy (see the README's table)
@@ -44,7 +44,7 @@ def test_training_smoke_run_writes_a_loadable_model(algo, tmp_path):
         "evaluations.npz",
     ):
         assert (out / name).is_file(), name
-    policy = agents.load(path=stem)
+    policy = ballbeam_gym.agents.load(path=stem)
     meta = json.loads((out / "policy.json").read_text())
     assert meta["algo"] == algo and meta["timesteps"] == 400 and meta["command"] == "pytest smoke"
     # The NumPy export acts like the SB3 model itself (features in, normalised action out).
@@ -60,20 +60,30 @@ def test_training_smoke_run_writes_a_loadable_model(algo, tmp_path):
 
 def test_training_is_reproducible_with_a_seed(tmp_path):
     hp = _tiny_hyperparams("ppo", tmp_path)
-    a = agents.load(path=train("ppo", None, 3, tmp_path / "a", hyperparams=hp, progress_bar=False))
-    b = agents.load(path=train("ppo", None, 3, tmp_path / "b", hyperparams=hp, progress_bar=False))
+    a = ballbeam_gym.agents.load(
+        path=train("ppo", None, 3, tmp_path / "a", hyperparams=hp, progress_bar=False)
+    )
+    b = ballbeam_gym.agents.load(
+        path=train("ppo", None, 3, tmp_path / "b", hyperparams=hp, progress_bar=False)
+    )
     for (wa, ba), (wb, bb) in zip(a.weights, b.weights, strict=True):
         assert_array_equal(wa, wb) and assert_array_equal(ba, bb)
 
 
 def test_shipped_agents_are_listed():
-    assert set(agents.available()) == {"ppo", "sac", "td3", "sac-rig", "residual-tsfadsc"}
-    assert agents.policy_names()[:4] == ["dsc", "tsfadsc", "smc", "lqr"]
+    assert set(ballbeam_gym.agents.available()) == {
+        "ppo",
+        "sac",
+        "td3",
+        "sac-rig",
+        "residual-tsfadsc",
+    }
+    assert ballbeam_gym.agents.policy_names()[:4] == ["dsc", "tsfadsc", "smc", "lqr"]
 
 
-@pytest.mark.parametrize("name", agents.available())
+@pytest.mark.parametrize("name", ballbeam_gym.agents.available())
 def test_every_shipped_policy_loads_and_acts_single_batched_and_through_evaluate_policy(name):
-    policy = agents.load(name)
+    policy = ballbeam_gym.agents.load(name)
     obs = np.array([0.38, 0.0, 0.0, 0.0, 0.2], dtype=np.float32)
     u, state = policy.predict(obs)
     assert u.shape == (1,) and np.isfinite(u).all()
@@ -88,19 +98,21 @@ def test_every_shipped_policy_loads_and_acts_single_batched_and_through_evaluate
     venv = DummyVecEnv([lambda c=c: gym.make("BallBeam-v0", case=c, **kwargs) for c in (1, 3)])
     rewards, _ = evaluate_policy(policy, venv, n_eval_episodes=2, return_episode_rewards=True)
     assert sorted(rewards) == pytest.approx(sorted(single), rel=1e-9)
-    info = agents.info(name)
-    assert info["command"].startswith(("python -m agents.train", "python -m agents.rig_train"))
+    info = ballbeam_gym.agents.info(name)
+    assert info["command"].startswith(
+        ("python -m ballbeam_gym.agents.train", "python -m ballbeam_gym.agents.rig_train")
+    )
     assert info["train_seconds"] <= 1800
 
 
 def test_best_shipped_policy_meets_the_quality_bar_on_case_1():
-    result = bar_holds(rollout(agents.load(BEST), case=1), from_s=8.0)
+    result = bar_holds(rollout(ballbeam_gym.agents.load(BEST), case=1), from_s=8.0)
     assert result["holds"], result
 
 
 def test_zero_order_hold_equals_the_coarse_env():
-    policy_fine = agents.load(BEST, dt=0.001)
-    policy_coarse = agents.load(BEST, dt=0.02)
+    policy_fine = ballbeam_gym.agents.load(BEST, dt=0.001)
+    policy_coarse = ballbeam_gym.agents.load(BEST, dt=0.02)
     fine = rollout(policy_fine, case=1, episode_seconds=2.0)
     coarse = rollout(policy_coarse, case=1, episode_seconds=2.0, frame_skip=20)
     assert_allclose(fine.states[::20], coarse.states, rtol=0, atol=1e-12)
@@ -110,27 +122,28 @@ def test_zero_order_hold_equals_the_coarse_env():
 
 def test_hold_requires_a_dividing_period():
     with pytest.raises(ValueError, match="must divide the agent's control period"):
-        agents.load(BEST, dt=0.003)
+        ballbeam_gym.agents.load(BEST, dt=0.003)
 
 
 def test_missing_and_corrupt_files_give_clear_errors(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="unknown agent 'a2c'; shipped agents are"):
-        agents.load("a2c")
+        ballbeam_gym.agents.load("a2c")
     with pytest.raises(PolicyFileError, match=r"runs/nothing/policy\.npz is missing"):
-        agents.load(path="runs/nothing/policy")
+        ballbeam_gym.agents.load(path="runs/nothing/policy")
     shipped = tmp_path / "shipped"
-    shutil.copytree(agents.SHIPPED_DIR, shipped)
-    monkeypatch.setattr(agents, "SHIPPED_DIR", shipped)
+    shutil.copytree(ballbeam_gym.agents.SHIPPED_DIR, shipped)
+    monkeypatch.setattr(ballbeam_gym.agents, "SHIPPED_DIR", shipped)
     (shipped / "sac.npz").write_bytes(b"not a zip file")
     with pytest.raises(
-        PolicyFileError, match=r"sac\.npz .* corrupt .*python -m agents.train --algo sac"
+        PolicyFileError,
+        match=r"sac\.npz .* corrupt .*python -m ballbeam_gym.agents.train --algo sac",
     ):
-        agents.load("sac")
+        ballbeam_gym.agents.load("sac")
     (shipped / "ppo.npz").unlink()
     with pytest.raises(
         PolicyFileError, match=r"ppo\.npz is missing\. Retrain it with .*--algo ppo"
     ):
-        agents.load("ppo")
+        ballbeam_gym.agents.load("ppo")
 
 
 def test_learned_policy_validates_its_weights():
@@ -150,5 +163,5 @@ def test_learned_policy_validates_its_weights():
 @pytest.mark.parametrize("algo", sorted(ALGORITHMS))
 def test_full_training_reproduces_a_policy_that_balances(algo, tmp_path):
     stem = train(algo, None, 0, tmp_path / algo, progress_bar=False)
-    policy = agents.load(path=stem)
+    policy = ballbeam_gym.agents.load(path=stem)
     assert bar_holds(rollout(policy, case=1))["holds"]

@@ -3,6 +3,8 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from ballbeam_gym.controllers import DSC, LQR, SMC, TSFADSC, InfeasibleArcsineError
+from ballbeam_gym.controllers.lqr import linearise
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
@@ -15,8 +17,6 @@ from ballbeam_gym.integrator import DT_INTERNAL, NOMINAL, rk4_step
 from ballbeam_gym.lab.metrics import BAND_M, metrics
 from ballbeam_gym.lab.rollout import rollout, rollout_batch
 from ballbeam_gym.params import SMALL_BALL
-from controllers import DSC, LQR, SMC, TSFADSC, InfeasibleArcsineError
-from controllers.lqr import linearise
 
 CONTROLLERS = [DSC, TSFADSC, SMC, LQR]
 P = BallBeamParams()

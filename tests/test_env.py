@@ -5,6 +5,7 @@ import re
 import gymnasium as gym
 import numpy as np
 import pytest
+from ballbeam_gym.controllers import DSC
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from numpy.testing import assert_array_equal
 
@@ -13,7 +14,6 @@ from ballbeam_gym import BallBeamEnv, BallBeamParams, Pulse, RandomPulse, Reward
 from ballbeam_gym.dynamics import equilibrium_voltage
 from ballbeam_gym.params import NOMINAL_BALL, SMALL_BALL
 from ballbeam_gym.scenarios import CASES
-from controllers import DSC
 
 P = BallBeamParams()
 

@@ -7,8 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ballbeam_gym.agents.resolve import resolve_policy
+from ballbeam_gym.controllers import LQR, TSFADSC
+from ballbeam_gym.controllers.tuned import write_tuned
 
-from agents.resolve import resolve_policy
 from ballbeam_gym.disturbances import CASE4_DISTURBANCE, NoDisturbance, Pulse
 from ballbeam_gym.lab import runner
 from ballbeam_gym.lab.executors import ProcessExecutor, SerialExecutor
@@ -30,8 +32,6 @@ from ballbeam_gym.lab.outputs import MARKER
 from ballbeam_gym.lab.rollout import Trajectory, rollout, rollout_batch
 from ballbeam_gym.lab.scorecard import SCORECARD_COLUMNS
 from ballbeam_gym.lab.suites import Episode, get_suite
-from controllers import LQR, TSFADSC
-from controllers.tuned import write_tuned
 
 ROOT = Path(__file__).resolve().parents[1]
 #: A quick look at the paper suite: two policies, 1 s episodes, no figures, no timing.

@@ -9,21 +9,21 @@ import json
 import re
 import shutil
 
+import ballbeam_gym.agents
 import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from ballbeam_gym.agents.features import FeatureWrapper
+from ballbeam_gym.agents.policy import LearnedPolicy, PolicyFileError
+from ballbeam_gym.agents.train import HYPERPARAMS_DIR, load_hyperparams
+from ballbeam_gym.controllers import DSC, LQR, SMC, TSFADSC
+from ballbeam_gym.controllers.base import Policy, observation_limits
 from numpy.testing import assert_array_equal
 
-import agents
-from agents.features import FeatureWrapper
-from agents.policy import LearnedPolicy, PolicyFileError
-from agents.train import HYPERPARAMS_DIR, load_hyperparams
 from ballbeam_gym import BallBeamEnv, BallBeamParams
 from ballbeam_gym.scenarios import X2_MAX, X4_MAX
 from ballbeam_gym.vector_env import BallBeamVectorEnv
-from controllers import DSC, LQR, SMC, TSFADSC
-from controllers.base import Policy, observation_limits
 
 P = BallBeamParams()
 OBS = np.array([0.3, 0.01, 0.02, -0.1, 0.2], dtype=np.float32)
@@ -181,7 +181,7 @@ POLICIES = {
     "tsfadsc": TSFADSC,
     "smc": SMC,
     "lqr": LQR,
-    "sac": lambda: agents.load("sac"),
+    "sac": lambda: ballbeam_gym.agents.load("sac"),
 }
 
 
@@ -290,7 +290,7 @@ def test_a_period_the_agent_cannot_hold_blames_dt_not_the_files(dt):
     with pytest.raises(
         ValueError, match=rf"dt = {dt} s .* must divide the agent's control period 0\.02 s"
     ) as err:
-        agents.load("sac", dt=dt)
+        ballbeam_gym.agents.load("sac", dt=dt)
     assert not isinstance(err.value, PolicyFileError)
     assert "0.001, 0.002, 0.004, 0.005, 0.01, 0.02" in str(err.value)
 
@@ -298,14 +298,16 @@ def test_a_period_the_agent_cannot_hold_blames_dt_not_the_files(dt):
 @pytest.mark.parametrize("dt", ["0.02", -0.001, NAN, True, None])
 def test_a_dt_that_is_no_period_is_refused_by_name(dt):
     with pytest.raises(ValueError, match=r"^dt must be a finite control period > 0 s") as err:
-        agents.load("sac", dt=dt)
+        ballbeam_gym.agents.load("sac", dt=dt)
     assert not isinstance(err.value, PolicyFileError)
 
 
 def test_non_finite_weights_are_a_file_error_at_load(tmp_path):
     stem = tmp_path / "sac"
     for suffix in (".npz", ".json"):
-        shutil.copyfile((agents.SHIPPED_DIR / "sac").with_suffix(suffix), stem.with_suffix(suffix))
+        shutil.copyfile(
+            (ballbeam_gym.agents.SHIPPED_DIR / "sac").with_suffix(suffix), stem.with_suffix(suffix)
+        )
     with np.load(stem.with_suffix(".npz")) as data:
         arrays = {k: np.array(v) for k, v in data.items()}
     arrays["W1"][3, 7] = NAN
@@ -313,7 +315,7 @@ def test_non_finite_weights_are_a_file_error_at_load(tmp_path):
     with pytest.raises(
         PolicyFileError, match=r"sac\.npz .* corrupt \(layer 1: W1 has 1 non-finite entries\)"
     ):
-        agents.load(path=stem)
+        ballbeam_gym.agents.load(path=stem)
     assert json.loads(stem.with_suffix(".json").read_text())["layers"] == 3
 
 
@@ -339,7 +341,7 @@ def _block(tmp_path, **extra):
         ({"eval_freq": 25000}, r"eval_freq is not a hyperparameter .* give it as --eval-freq"),
         (
             {"normalize": True},
-            r"\['normalize'\] are RL Zoo settings that python -m agents.train does not",
+            r"\['normalize'\] are RL Zoo settings that python -m ballbeam_gym.agents.train does not",
         ),
         (
             {"env_wrapper": "gymnasium.wrappers.TimeAwareObservation"},

@@ -4,6 +4,8 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+from ballbeam_gym.controllers import CONTROLLERS, LQR, NMPC
+from ballbeam_gym.controllers.nmpc import STATUS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
@@ -17,8 +19,6 @@ from ballbeam_gym.dynamics import equilibrium_voltage
 from ballbeam_gym.integrator import NOMINAL, rk4_step
 from ballbeam_gym.lab.metrics import BAND_M, metrics
 from ballbeam_gym.lab.rollout import rollout, rollout_batch
-from controllers import CONTROLLERS, LQR, NMPC
-from controllers.nmpc import STATUS
 
 ca = pytest.importorskip("casadi")
 
@@ -240,7 +240,7 @@ def test_bad_arguments_raise_naming_the_value():
 
 def test_without_casadi_the_import_works_and_construction_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "casadi", None)
-    from controllers import NMPC as Again
+    from ballbeam_gym.controllers import NMPC as Again
 
     with pytest.raises(ImportError, match=r'pip install "ballbeam-tsfadsc\[mpc\]"'):
         Again()

@@ -2,9 +2,10 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+from ballbeam_gym.controllers import DSC, LQR
+
 from ballbeam_gym.lab.plots import case_figures
 from ballbeam_gym.lab.rollout import rollout
-from controllers import DSC, LQR
 
 
 def test_case_figures_keep_more_than_ten_policies_apart(tmp_path):

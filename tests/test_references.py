@@ -3,6 +3,8 @@ import math
 
 import numpy as np
 import pytest
+from ballbeam_gym.controllers import DSC, LQR, SMC, TSFADSC
+from ballbeam_gym.controllers.base import next_initialised, reference_derivatives
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from numpy.testing import assert_allclose, assert_array_equal
 
@@ -12,8 +14,6 @@ from ballbeam_gym.lab.metrics import TRACKING_FROM_S
 from ballbeam_gym.lab.suites import get_suite
 from ballbeam_gym.references import Constant, Ramp, Sine, Square, reference_from_dict
 from ballbeam_gym.vector_env import INFO_KEYS, BallBeamVectorEnv
-from controllers import DSC, LQR, SMC, TSFADSC
-from controllers.base import next_initialised, reference_derivatives
 
 BACKENDS = [
     "python",

@@ -9,14 +9,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from ballbeam_gym.agents.resolve import PolicySpecError, builtin_names, parse_spec, resolve_policy
+from ballbeam_gym.controllers import DSC, LQR, SMC
+from ballbeam_gym.controllers.tuned import load_tuned_file, write_tuned
 from numpy.testing import assert_allclose, assert_array_equal
 
 import ballbeam_gym  # noqa: F401
-from agents.resolve import PolicySpecError, builtin_names, parse_spec, resolve_policy
 from ballbeam_gym.lab import runner
 from ballbeam_gym.lab.suites import Episode, get_suite
-from controllers import DSC, LQR, SMC
-from controllers.tuned import load_tuned_file, write_tuned
 
 ROOT = Path(__file__).resolve().parents[1]
 MODULE = "bb_test_policies"  # written by the fixture below, importable as module:attr
@@ -30,7 +30,7 @@ SHORT = Episode(index=0, x0=(0.22, 0.0, 0.0, 0.0), target=0.2, seconds=0.2)
 
 POLICY_MODULE = '''
 import numpy as np
-from controllers import LQR
+from ballbeam_gym.controllers import LQR
 
 
 class MyController:
@@ -134,8 +134,8 @@ def dqn_zip(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def train_run(tmp_path_factory):
-    """An agents.train run with tiny timesteps, as tests/test_agents.py makes them."""
-    from agents.train import HYPERPARAMS_DIR, train
+    """A ballbeam_gym.agents.train run with tiny timesteps, as tests/test_agents.py makes them."""
+    from ballbeam_gym.agents.train import HYPERPARAMS_DIR, train
 
     tmp = tmp_path_factory.mktemp("train")
     hp = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())["BallBeam-v0"]
@@ -358,9 +358,9 @@ def test_write_tuned_then_resolve_the_file_by_path(tmp_path):
 
 
 def test_a_tuned_configuration_loads_by_name(tmp_path, monkeypatch):
-    import controllers.tuned
+    import ballbeam_gym.controllers.tuned
 
-    monkeypatch.setattr(controllers.tuned, "CONFIGS_DIR", tmp_path)
+    monkeypatch.setattr(ballbeam_gym.controllers.tuned, "CONFIGS_DIR", tmp_path)
     write_tuned(tmp_path / "smc-tuned.json", "smc", {"pole": 3.5}, {"study": "smc"})
     assert "smc-tuned" in builtin_names()
     resolved = resolve_policy("smc-tuned")

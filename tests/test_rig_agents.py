@@ -7,10 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from numpy.testing import assert_allclose, assert_array_equal
-
-from agents.policy import LearnedPolicy, PolicyFileError
-from agents.rig_policy import (
+from ballbeam_gym.agents.policy import LearnedPolicy, PolicyFileError
+from ballbeam_gym.agents.rig_policy import (
     RIG_SHIPPED_DIR,
     RigInterface,
     RigPolicy,
@@ -19,12 +17,14 @@ from agents.rig_policy import (
     load_rig,
     rig_available,
 )
-from agents.rig_quality import rig_bar
-from agents.rig_train import CONFIG_DIR, export_rig, load_config, train
-from agents.smooth import RigHoldVecEnv
+from ballbeam_gym.agents.rig_quality import rig_bar
+from ballbeam_gym.agents.rig_train import CONFIG_DIR, export_rig, load_config, train
+from ballbeam_gym.agents.smooth import RigHoldVecEnv
+from ballbeam_gym.controllers import TSFADSC
+from numpy.testing import assert_allclose, assert_array_equal
+
 from ballbeam_gym.lab.rollout import rollout, rollout_batch
 from ballbeam_gym.sb3 import SB3VecEnv
-from controllers import TSFADSC
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ["sac-rig", "residual-tsfadsc"]
@@ -63,7 +63,7 @@ def test_the_new_agents_are_shipped():
     for name in SHIPPED:
         info = json.loads((RIG_SHIPPED_DIR / f"{name}.json").read_text())
         assert info["format"] == 2 and info["kind"] == "rig"
-        assert info["command"].startswith("python -m agents.rig_train")
+        assert info["command"].startswith("python -m ballbeam_gym.agents.rig_train")
         assert info["timesteps"] > 0 and info["train_seconds"] > 0
 
 
@@ -83,7 +83,7 @@ sys.meta_path.insert(0, _Blocked())
 def test_shipped_rig_agents_load_and_run_without_torch(name):
     code = _NO_TORCH + (
         "import numpy as np\n"
-        "from agents.rig_policy import load_rig\n"
+        "from ballbeam_gym.agents.rig_policy import load_rig\n"
         f"p = load_rig({name!r})\n"
         "u, s = p.predict(np.array([0.38, 0, 0, 0, 0.2], dtype=np.float32))\n"
         "ub, sb = p.predict(np.tile([0.38, 0, 0, 0, 0.2], (3, 1)))\n"
@@ -295,7 +295,7 @@ def test_shipped_rig_agents_holdout_success_overlaps_the_best_classical(name):
         ok = sum(bool(r.metrics["success"]) for r in run_episodes(policy, episodes))
         return success_interval(ok, len(episodes))
 
-    from agents import make_policy
+    from ballbeam_gym.agents import make_policy
 
     low, high = interval(load_rig(name))
     # the best classical controllers on the holdout suite (docs/leaderboard.md): NMPC and the
@@ -314,7 +314,8 @@ def _row(policy, setting, case, **values):
 
 
 def _study(results, smoothness):
-    from agents.rig_report import RigStudy, paper_variants
+    from ballbeam_gym.agents.rig_report import RigStudy, paper_variants
+
     from ballbeam_gym.lab.suites import get_suite
 
     suites = {**paper_variants(), "holdout": get_suite("holdout")}
@@ -347,7 +348,7 @@ def test_verdicts_say_when_a_learned_policy_misses_a_target():
 
 
 def test_rig_study_runs_the_paper_variants_and_marks_misses():
-    from agents.rig_report import rig_study
+    from ballbeam_gym.agents.rig_report import rig_study
 
     study = rig_study(["tsfadsc", "sac"], holdout=False)  # sac: the bang-bang agent of format 1
     assert set(study.suites) == {"paper", "paper-noise", "paper-consistent"}

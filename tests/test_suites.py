@@ -8,9 +8,9 @@ from pathlib import Path
 import gymnasium as gym
 import pytest
 import yaml
+from ballbeam_gym.agents.train import HYPERPARAMS_DIR
 
 import ballbeam_gym  # noqa: F401
-from agents.train import HYPERPARAMS_DIR
 from ballbeam_gym.disturbances import RandomPulse
 from ballbeam_gym.lab import suites as suites_module
 from ballbeam_gym.lab.runner import EpisodeResult

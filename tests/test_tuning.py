@@ -3,12 +3,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ballbeam_gym.controllers import CONTROLLERS
+from ballbeam_gym.controllers.space import build_kwargs, space_bounds
 
 from ballbeam_gym.lab.executors import ProcessExecutor
 from ballbeam_gym.lab.suites import TRAINING_BOX, get_suite
 from ballbeam_gym.lab.tuning import objective, tune, tuning_episodes
-from controllers import CONTROLLERS
-from controllers.space import build_kwargs, space_bounds
 
 optuna = pytest.importorskip("optuna")
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,7 +85,7 @@ def test_a_journal_storage_and_the_budget(tmp_path):
 
 
 def test_the_tune_script_exports_a_configuration_that_loads_by_path(tmp_path):
-    from agents.resolve import resolve_policy
+    from ballbeam_gym.agents.resolve import resolve_policy
 
     main = runpy.run_path(str(ROOT / "scripts" / "tune.py"), run_name="not_main")["main"]
     out = tmp_path / "smc-quick.json"

@@ -3,6 +3,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from ballbeam_gym.controllers import DSC, TSFADSC
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from numpy.testing import assert_allclose, assert_array_equal
@@ -23,7 +24,6 @@ from ballbeam_gym.wrappers import (
     pwm_voltage,
     velocity_estimate,
 )
-from controllers import DSC, TSFADSC
 
 P = BallBeamParams()
 

@@ -1,10 +1,10 @@
 # Stable-Baselines3 PPO on BallBeam-v0: an RL Zoo hyperparameter file (one block per env id), read
 # unchanged by `python -m rl_zoo3.train --algo ppo --env BallBeam-v0 --gym-packages ballbeam_gym
-# --conf-file agents/hyperparams/ppo.yml` and by `python -m agents.train --algo ppo`.
-# Only RL Zoo's keys: env_kwargs go to the env (RL Zoo: gym.make per env; agents.train: the batched
+# --conf-file agents/hyperparams/ppo.yml` and by `python -m ballbeam_gym.agents.train --algo ppo`.
+# Only RL Zoo's keys: env_kwargs go to the env (RL Zoo: gym.make per env; ballbeam_gym.agents.train: the batched
 # BallBeamVectorEnv), env_wrapper wraps it, the rest go to PPO (policy_kwargs to the policy).
 # A command-line --env-kwargs replaces the whole env_kwargs block in RL Zoo: do not pass one to train.
-# The evaluation period is the trainer's (agents.train.EVAL_FREQ, RL Zoo's --eval-freq), not here.
+# The evaluation period is the trainer's (ballbeam_gym.agents.train.EVAL_FREQ, RL Zoo's --eval-freq), not here.
 BallBeam-v0:
   n_timesteps: 2000000
   policy: MlpPolicy
@@ -20,7 +20,7 @@ BallBeam-v0:
   vf_coef: 0.5
   max_grad_norm: 0.5
   use_sde: false
-  env_wrapper: agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
+  env_wrapper: ballbeam_gym.agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
   policy_kwargs:
     net_arch: [128, 128]
     log_std_init: -1.0

@@ -1,10 +1,10 @@
 # Stable-Baselines3 SAC on BallBeam-v0: an RL Zoo hyperparameter file (one block per env id), read
 # unchanged by `python -m rl_zoo3.train --algo sac --env BallBeam-v0 --gym-packages ballbeam_gym
-# --conf-file agents/hyperparams/sac.yml` and by `python -m agents.train --algo sac`.
-# Only RL Zoo's keys: env_kwargs go to the env (RL Zoo: gym.make per env; agents.train: the batched
+# --conf-file agents/hyperparams/sac.yml` and by `python -m ballbeam_gym.agents.train --algo sac`.
+# Only RL Zoo's keys: env_kwargs go to the env (RL Zoo: gym.make per env; ballbeam_gym.agents.train: the batched
 # BallBeamVectorEnv), env_wrapper wraps it, the rest go to SAC (policy_kwargs to the policy).
 # A command-line --env-kwargs replaces the whole env_kwargs block in RL Zoo: do not pass one to train.
-# The evaluation period is the trainer's (agents.train.EVAL_FREQ, RL Zoo's --eval-freq), not here.
+# The evaluation period is the trainer's (ballbeam_gym.agents.train.EVAL_FREQ, RL Zoo's --eval-freq), not here.
 # The agent acts every 20 ms (frame_skip 20) and holds its voltage over the env's 1 ms steps.
 BallBeam-v0:
   n_timesteps: 300000
@@ -19,7 +19,7 @@ BallBeam-v0:
   train_freq: 1
   gradient_steps: 4        # per vector step of 8 transitions: one update per two samples
   ent_coef: auto
-  env_wrapper: agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
+  env_wrapper: ballbeam_gym.agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
   policy_kwargs:
     net_arch: [128, 128]
   env_kwargs:

@@ -1,10 +1,10 @@
 # Stable-Baselines3 TD3 on BallBeam-v0: an RL Zoo hyperparameter file (one block per env id), read
 # unchanged by `python -m rl_zoo3.train --algo td3 --env BallBeam-v0 --gym-packages ballbeam_gym
-# --conf-file agents/hyperparams/td3.yml` and by `python -m agents.train --algo td3`.
-# Only RL Zoo's keys: env_kwargs go to the env (RL Zoo: gym.make per env; agents.train: the batched
+# --conf-file agents/hyperparams/td3.yml` and by `python -m ballbeam_gym.agents.train --algo td3`.
+# Only RL Zoo's keys: env_kwargs go to the env (RL Zoo: gym.make per env; ballbeam_gym.agents.train: the batched
 # BallBeamVectorEnv), env_wrapper wraps it, the rest go to TD3 (policy_kwargs to the policy).
 # A command-line --env-kwargs replaces the whole env_kwargs block in RL Zoo: do not pass one to train.
-# The evaluation period is the trainer's (agents.train.EVAL_FREQ, RL Zoo's --eval-freq), not here.
+# The evaluation period is the trainer's (ballbeam_gym.agents.train.EVAL_FREQ, RL Zoo's --eval-freq), not here.
 BallBeam-v0:
   n_timesteps: 300000
   policy: MlpPolicy
@@ -22,7 +22,7 @@ BallBeam-v0:
   target_noise_clip: 0.3
   noise_type: normal      # exploration noise on the normalised action, as in the RL Zoo
   noise_std: 0.1
-  env_wrapper: agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
+  env_wrapper: ballbeam_gym.agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
   policy_kwargs:
     net_arch: [128, 128]
   env_kwargs:

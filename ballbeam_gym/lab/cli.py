@@ -67,8 +67,8 @@ def add_policy_arguments(parser: argparse.ArgumentParser, default: Sequence[str]
         default=None if default is None else list(default),
         metavar="SPEC",
         help="policy specs, [LABEL=]TARGET[:key=value]...: a built-in name, module:attr, an SB3 "
-        ".zip (e.g. z=model.zip:frame_skip=20), an RL Zoo run folder, an agents.train run, a "
-        "tuned .json (see agents.resolve); default: every built-in policy",
+        ".zip (e.g. z=model.zip:frame_skip=20), an RL Zoo run folder, a ballbeam_gym.agents.train run, a "
+        "tuned .json (see ballbeam_gym.agents.resolve); default: every built-in policy",
     )
 
 
@@ -100,9 +100,9 @@ def resolve_specs(parser: argparse.ArgumentParser, specs: Sequence[str]) -> list
     """Resolve every spec now, so a bad one stops the script before any episode.
 
     Returns:
-        The :class:`~agents.resolve.ResolvedPolicy` objects, labels unique.
+        The :class:`~ballbeam_gym.agents.resolve.ResolvedPolicy` objects, labels unique.
     """
-    from agents.resolve import resolve_policy
+    from ballbeam_gym.agents.resolve import resolve_policy
 
     resolved = []
     for spec in specs:

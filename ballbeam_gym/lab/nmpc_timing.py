@@ -1,6 +1,6 @@
 """Solve times of the model-predictive controller in closed loop, beside the machine's speed.
 
-:func:`solve_time_stats` runs :class:`controllers.NMPC` (or any object with its ``solve_log``
+:func:`solve_time_stats` runs :class:`ballbeam_gym.controllers.NMPC` (or any object with its ``solve_log``
 hook) on the paper's cases and returns the wall time of every solver call, timed with
 :func:`time.perf_counter` around the call itself, together with Gymnasium's ``Pendulum-v1`` step
 time measured in the same process between the cases, so that numbers from a noisy or a different
@@ -35,7 +35,7 @@ def solve_time_stats(
     the last, Pendulum-v1's step is timed (median of 3 repeats of ``pendulum_calls`` steps).
 
     Args:
-        ctrl: the controller, with a ``solve_log`` attribute (see :class:`controllers.NMPC`);
+        ctrl: the controller, with a ``solve_log`` attribute (see :class:`ballbeam_gym.controllers.NMPC`);
             its previous value is restored afterwards.
         cases: the paper's cases to run.
         episode_seconds: length of each episode (s).

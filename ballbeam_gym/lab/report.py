@@ -210,7 +210,7 @@ EXPLANATIONS: dict[str, str] = {
     ),
     "case4-recovery": (
         "The paper gives neither the SMC's equations nor the disturbance's size, so both are this "
-        "project's choices (controllers.SMC, ballbeam_gym.disturbances.CASE4_DISTURBANCE) and the "
+        "project's choices (ballbeam_gym.controllers.SMC, ballbeam_gym.disturbances.CASE4_DISTURBANCE) and the "
         "ranking holds for them only; the sensitivity table shows how far. In the paper this is an "
         "experiment; a simulated rig is not one."
     ),

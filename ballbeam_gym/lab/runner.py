@@ -96,7 +96,7 @@ def run_episodes(
 
     Args:
         policy: anything with ``predict`` at the env's 1 ms period (a
-            :class:`~agents.resolve.ResolvedPolicy`, a controller, an agent).
+            :class:`~ballbeam_gym.agents.resolve.ResolvedPolicy`, a controller, an agent).
         episodes: the episodes.
         success_rule: see :func:`~ballbeam_gym.lab.metrics.metrics`.
         record: keep the trajectories (all of the policy's state columns included).
@@ -166,7 +166,7 @@ def new_token() -> str:
 def _resolved(spec: str, token: str = "") -> Any:
     key = (spec, token)
     if key not in _POLICIES:
-        from agents.resolve import resolve_policy
+        from ballbeam_gym.agents.resolve import resolve_policy
 
         stale = [k for k in _POLICIES if k[1] != token]
         for k in stale:
@@ -192,7 +192,7 @@ def evaluate(
     """Run every policy on every suite.
 
     Args:
-        specs: policy specs (:mod:`agents.resolve`), resolved in each worker.
+        specs: policy specs (:mod:`ballbeam_gym.agents.resolve`), resolved in each worker.
         suites: suites, or the names of published ones.
         executor: where the tasks run (default: this process).
         record: ``record(suite name) -> bool``: keep that suite's trajectories (default: none).

@@ -206,7 +206,7 @@ def gain_ablation(at_s: float = 2.0) -> dict[str, Any]:
         ``{"effective_gains", "settling": {variant: s}, "iae": {variant: m s}}`` for TSFADSC,
         DSC, DSC with all effective gains, and DSC with only k1 matched.
     """
-    from controllers import DSC, TSFADSC
+    from ballbeam_gym.controllers import DSC, TSFADSC
 
     from .metrics import BAND_M, metrics
     from .rollout import rollout

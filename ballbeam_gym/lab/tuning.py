@@ -1,6 +1,6 @@
 """Equal-budget tuning of the classical controllers on Optuna: fair baselines for the scorecard.
 
-A study tunes one controller's search space (its ``search_space``, :mod:`controllers.space`) on
+A study tunes one controller's search space (its ``search_space``, :mod:`ballbeam_gym.controllers.space`) on
 the **tuning distribution**: episodes drawn from the box the shipped agents trained on
 (:data:`~ballbeam_gym.lab.suites.TRAINING_BOX`; x(0), ball, setpoint, and a force pulse of up to
 0.04 N in half the episodes), 20 s each, generator seed :data:`TUNING_SEED`. Every holdout
@@ -133,7 +133,7 @@ def controller_space(name: str) -> tuple[type, tuple[Any, ...]]:
     Raises:
         ValueError: for a name that is not a tunable controller.
     """
-    from controllers import CONTROLLERS
+    from ballbeam_gym.controllers import CONTROLLERS
 
     cls = CONTROLLERS.get(name)
     space = getattr(cls, "search_space", None)
@@ -145,7 +145,7 @@ def controller_space(name: str) -> tuple[type, tuple[Any, ...]]:
 
 def _evaluate(task: tuple[str, dict[str, Any], int, int, float]) -> list[dict[str, Any]]:
     """One batch of one trial: plain arguments in, the episodes' metrics out."""
-    from controllers.space import build_kwargs
+    from ballbeam_gym.controllers.space import build_kwargs
 
     name, values, first, count, seconds = task
     cls, space = controller_space(name)
