@@ -192,15 +192,22 @@ class SB3Policy:
 
     Args:
         model: anything with SB3's ``predict``.
-        layout: ``"raw"`` (the model saw the env's observations and acts in volts) or
-            ``"features"`` (it saw :func:`ballbeam_gym.agents.features.features` and acts in [-1, 1]).
-        u_max: the supply (V), for the ``"features"`` layout.
+        layout: ``"raw"`` (the model saw the env's observations) or ``"features"`` (it saw
+            :func:`ballbeam_gym.agents.features.features`).
+        u_max: the supply (V).
         normalize: an SB3 ``VecNormalize`` whose observation statistics the model was trained
             with, or None.
+        action_box: the model's action space ``(low, high)``, mapped linearly onto
+            ``[-u_max, u_max]`` (default: [-1, 1] for ``"features"``, the supply for ``"raw"``).
     """
 
     def __init__(
-        self, model: Any, layout: str = RAW, u_max: float = 12.0, normalize: Any = None
+        self,
+        model: Any,
+        layout: str = RAW,
+        u_max: float = 12.0,
+        normalize: Any = None,
+        action_box: tuple[float, float] | None = None,
     ) -> None:
         if layout not in (RAW, FEATURES):
             raise ValueError(f"layout must be {RAW!r} or {FEATURES!r}, got {layout!r}")
@@ -208,6 +215,9 @@ class SB3Policy:
         self.layout = layout
         self.u_max = float(u_max)
         self.normalize = normalize
+        if action_box is None:
+            action_box = (-1.0, 1.0) if layout == FEATURES else (-self.u_max, self.u_max)
+        self.action_box = (float(action_box[0]), float(action_box[1]))
 
     def predict(
         self,
@@ -227,9 +237,10 @@ class SB3Policy:
         action, state = self.model.predict(
             obs, state=state, episode_start=episode_start, deterministic=True
         )
-        action = np.asarray(action, dtype=np.float64)
-        if self.layout == FEATURES:
-            action = volts(action, self.u_max)
+        low, high = self.action_box
+        action = np.clip(np.asarray(action, dtype=np.float64), low, high)
+        # The model's action box onto the supply: identity for a model that acts in volts.
+        action = volts((2.0 * action - (low + high)) / (high - low), self.u_max)
         return action.astype(np.float32), state
 
 
@@ -406,13 +417,51 @@ def _algorithm(data: Mapping[str, Any], override: Any) -> Any:
         raise ValueError(f"{cls} needs the package {package}: pip install {package}") from None
 
 
+#: The attribute this project's trainer sets on a model before saving it, recorded in the zip's
+#: JSON data: ``{"obs": layout, "frame_skip": ms per decision}``.
+TRAINING_ATTRIBUTE = "ballbeam_training"
+
+
+def _known_layouts() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The observation spaces a model may have been trained on, by layout."""
+    from ballbeam_gym.env import observation_bounds
+    from ballbeam_gym.params import BallBeamParams
+
+    from .features import feature_bounds
+
+    low, high = observation_bounds(BallBeamParams())
+    return {RAW: (low, high), FEATURES: feature_bounds(low, high)}
+
+
+def _layout_of(obs_low: np.ndarray, obs_high: np.ndarray) -> str | None:
+    """The layout whose observation space the model's is (to float32 precision), if any."""
+    for name, (low, high) in _known_layouts().items():
+        if (
+            obs_low.shape == low.shape
+            and np.allclose(obs_low, low, rtol=1e-6, atol=1e-7)
+            and np.allclose(obs_high, high, rtol=1e-6, atol=1e-7)
+        ):
+            return name
+    return None
+
+
 def _sb3_zip(
     spec: ParsedSpec, path: Path, dt: float, defaults: Mapping[str, Any] | None = None
 ) -> tuple[Any, dict[str, Any]]:
-    """Load a zip (checked first from its JSON), wrapped to take raw observations and hold."""
+    """Load a zip (checked first from its JSON), wrapped to take raw observations and hold.
+
+    What the model was trained on decides how it is fed, never a guess: the layout is the one
+    whose observation space the zip records (``raw``: BallBeam-v0's own; ``features``: the
+    :class:`~ballbeam_gym.agents.features.FeatureWrapper`'s), or what this project's trainer
+    recorded, or what an RL Zoo run folder around the zip records, or the ``obs`` option; its
+    action box is mapped linearly onto the supply (a model trained through Gymnasium's
+    ``RescaleAction(-1, 1)`` acts in [-1, 1]). The control period comes from the trainer's record,
+    the run folder or the ``frame_skip`` option; a bare zip must name it.
+    """
     from ballbeam_gym.params import BallBeamParams
 
-    options = {**(defaults or {}), **spec.options}
+    folder_defaults, zoo_info = ({}, {}) if defaults is not None else _zoo_settings(spec, path)
+    options = {**folder_defaults, **(defaults or {}), **spec.options}
     known = {"frame_skip", "obs", "algo", "vecnormalize", "model"}
     unknown = set(options) - known
     if unknown:
@@ -422,14 +471,19 @@ def _sb3_zip(
     try:
         with zipfile.ZipFile(path) as archive:
             data = json.loads(archive.read("data").decode())
-    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, OSError) as err:
-        raise _fail(spec, f"{path} is not a Stable-Baselines3 model zip ({err})") from None
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, UnicodeDecodeError, OSError) as err:
+        raise _fail(
+            spec,
+            f"{path} is not a Stable-Baselines3 model zip (expected a zip with a JSON 'data' entry: {err})",
+        ) from None
+    if not isinstance(data, dict):
+        raise _fail(spec, f"{path}: the zip's 'data' entry is not a JSON object")
     try:
-        obs_shape, _, _ = _space(data, "observation_space")
+        obs_shape, obs_low, obs_high = _space(data, "observation_space")
         act_shape, act_low, act_high = _space(data, "action_space")
-    except ValueError as err:
-        raise _fail(spec, f"the model's action is not one voltage: {err}") from None
-    if act_shape != (1,):
+    except (ValueError, TypeError) as err:
+        raise _fail(spec, f"{path}: the model's action is not one voltage: {err}") from None
+    if act_shape != (1,) or act_low.shape != (1,) or not float(act_low[0]) < float(act_high[0]):
         raise _fail(
             spec, f"the model's action has shape {act_shape}; expected one voltage, shape (1,)"
         )
@@ -439,16 +493,38 @@ def _sb3_zip(
             f"the model observes shape {obs_shape}; expected BallBeam-v0's (5,) [x1, x2, x3, x4, y_d] "
             "(frame stacks and time features are not supported)",
         )
-    u_max = BallBeamParams().u_max
-    layout = options.get("obs")
+    recorded = (
+        data.get(TRAINING_ATTRIBUTE) if isinstance(data.get(TRAINING_ATTRIBUTE), dict) else {}
+    )
+    layout = options.get("obs", recorded.get("obs"))
+    trained_on = _layout_of(obs_low, obs_high)
     if layout is None:
-        layout = FEATURES if np.allclose(act_high, 1.0) and np.allclose(act_low, -1.0) else RAW
+        layout = trained_on
+    if layout is None:
+        raise _fail(
+            spec,
+            f"{path}'s observation space ({obs_low.tolist()} to {obs_high.tolist()}) is neither "
+            "BallBeam-v0's nor the FeatureWrapper's, and nothing records what it saw; name it: "
+            f":obs={RAW} (the env's observations) or :obs={FEATURES}",
+        )
     if layout not in (RAW, FEATURES):
         raise _fail(spec, f"obs must be {RAW!r} or {FEATURES!r}, got {layout!r}")
-    frame_skip = options.get("frame_skip", 1)
-    if isinstance(frame_skip, bool) or not isinstance(frame_skip, int) or frame_skip < 1:
+    frame_skip = options.get("frame_skip", recorded.get("frame_skip"))
+    if frame_skip is None:
         raise _fail(
-            spec, f"frame_skip must be an integer >= 1 (ms per decision), got {frame_skip!r}"
+            spec,
+            f"{path} does not record its control period; name it in ms per decision, e.g. "
+            f"{spec.label}={spec.target}:frame_skip=20 for an agent trained with "
+            "gym.make('BallBeam-v0', frame_skip=20) (frame_skip=1: every 1 ms step)",
+        )
+    if (
+        isinstance(frame_skip, bool)
+        or not isinstance(frame_skip, int)
+        or not 1 <= frame_skip <= 100_000
+    ):
+        raise _fail(
+            spec,
+            f"frame_skip must be an integer in [1, 100000] (ms per decision), got {frame_skip!r}",
         )
     hold = frame_skip * 0.001 / dt
     if abs(hold - round(hold)) > 1e-9 or round(hold) < 1:
@@ -457,18 +533,39 @@ def _sb3_zip(
         algo = _algorithm(data, options.get("algo"))
     except ValueError as err:
         raise _fail(spec, str(err)) from None
-    model = algo.load(str(path), device="cpu")
+    try:
+        model = algo.load(str(path), device="cpu")
+    except Exception as err:  # a zip's pickles can fail in any way
+        raise _fail(
+            spec,
+            f"{path} could not be loaded as a {algo.__name__} model ({type(err).__name__}: {err})",
+        ) from None
     normalize = None
     if options.get("vecnormalize") is not None:
         normalize = _vecnormalize(spec, Path(str(options["vecnormalize"])))
-    policy: Any = SB3Policy(model, layout, u_max=u_max, normalize=normalize)
+    u_max = BallBeamParams().u_max
+    policy: Any = SB3Policy(
+        model, layout, u_max=u_max, normalize=normalize,
+        action_box=(float(act_low[0]), float(act_high[0])),
+    )  # fmt: skip
     if round(hold) > 1:
         policy = HoldPolicy(policy, round(hold))
     info = {
         "file": str(path), "algo": algo.__name__, "frame_skip": frame_skip, "obs": layout,
+        "action_box": [float(act_low[0]), float(act_high[0])],
         "vecnormalize": None if normalize is None else str(options["vecnormalize"]),
+        **zoo_info,
     }  # fmt: skip
     return policy, info
+
+
+def _zoo_settings(spec: ParsedSpec, path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The settings an RL Zoo run folder records for a zip inside it (none for a bare zip)."""
+    folder = path.parent
+    if not any((d / "config.yml").is_file() for d in folder.iterdir() if d.is_dir()):
+        return {}, {}
+    defaults, info = _zoo_defaults(spec, folder)
+    return defaults, {"zoo_folder": str(folder), **info}
 
 
 def _vecnormalize(spec: ParsedSpec, path: Path) -> Any:
@@ -476,8 +573,13 @@ def _vecnormalize(spec: ParsedSpec, path: Path) -> Any:
 
     if not path.is_file():
         raise _fail(spec, f"vecnormalize file {path} is missing")
-    with path.open("rb") as f:
-        normalize = pickle.load(f)  # the user named it; see the module docstring
+    try:
+        with path.open("rb") as f:
+            normalize = pickle.load(f)  # the user named it; see the module docstring
+    except Exception as err:  # a pickle can fail in any way
+        raise _fail(
+            spec, f"{path} is not a pickled SB3 VecNormalize ({type(err).__name__}: {err})"
+        ) from None
     if not hasattr(normalize, "normalize_obs"):
         raise _fail(spec, f"{path} holds a {type(normalize).__name__}, not an SB3 VecNormalize")
     normalize.training = False
@@ -504,47 +606,74 @@ class _ZooLoader:
         return Loader(path.read_text()).get_single_data() or {}
 
 
-def _zoo(spec: ParsedSpec, folder: Path, dt: float) -> tuple[Any, dict[str, Any]]:
+def _zoo_defaults(spec: ParsedSpec, folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """What an RL Zoo run folder records: the zip's options, and the run's provenance."""
     params_dirs = [d for d in folder.iterdir() if d.is_dir() and (d / "config.yml").is_file()]
     if len(params_dirs) != 1:
         raise _fail(spec, f"{folder} is not an RL Zoo run folder (expected one <env>/config.yml)")
     params_dir = params_dirs[0]
-    env_id = params_dir.name
-    config = _ZooLoader.load(params_dir / "config.yml")
-    args = _ZooLoader.load(params_dir / "args.yml") if (params_dir / "args.yml").is_file() else {}
-    env_kwargs = dict(config.get("env_kwargs") or {})
-    env_kwargs.update(args.get("env_kwargs") or {})
+    files = [params_dir / "config.yml", params_dir / "args.yml"]
+    loaded: list[dict[str, Any]] = []
+    for f in files:
+        if not f.is_file():
+            loaded.append({})
+            continue
+        try:
+            data = _ZooLoader.load(f)
+        except Exception as err:  # yaml.YAMLError, a bad OrderedDict node, unreadable bytes
+            raise _fail(spec, f"{f} is not RL Zoo's YAML ({type(err).__name__}: {err})") from None
+        if not isinstance(data, dict):
+            raise _fail(spec, f"{f} holds a {type(data).__name__}; expected RL Zoo's mapping")
+        loaded.append(data)
+    config, args = loaded
+    env_kwargs: dict[str, Any] = {}
+    for source, f in ((config, files[0]), (args, files[1])):
+        kwargs = source.get("env_kwargs") or {}
+        if not isinstance(kwargs, dict):
+            raise _fail(spec, f"{f}: env_kwargs is a {type(kwargs).__name__}, expected a mapping")
+        env_kwargs.update(kwargs)
     for key in ("frame_stack", "vec_env_wrapper"):
         if config.get(key):
             raise _fail(
                 spec, f"the run uses {key}={config[key]!r}, which the resolver does not support"
             )
+    frame_skip = env_kwargs.get("frame_skip", 1)  # the env's default when the run sets none
+    if isinstance(frame_skip, bool) or not isinstance(frame_skip, int):
+        raise _fail(spec, f"{folder}: env_kwargs frame_skip is {frame_skip!r}, not an integer")
+    defaults: dict[str, Any] = {"frame_skip": frame_skip}
     wrapper = config.get("env_wrapper")
-    defaults: dict[str, Any] = {"frame_skip": int(env_kwargs.get("frame_skip", 1))}
     if wrapper:
         if str(wrapper) != "ballbeam_gym.agents.features.FeatureWrapper":
             raise _fail(
                 spec,
-                f"the run wraps its env in {wrapper!r}; only ballbeam_gym.agents.features.FeatureWrapper is supported",
+                f"the run wraps its env in {wrapper!r}; only "
+                "ballbeam_gym.agents.features.FeatureWrapper is supported",
             )
         defaults["obs"] = FEATURES
+    else:
+        defaults["obs"] = RAW
     if args.get("algo"):
         defaults["algo"] = args["algo"]
+    vecnorm = params_dir / "vecnormalize.pkl"
+    if vecnorm.is_file():
+        defaults["vecnormalize"] = str(vecnorm)
+    return defaults, {"env_id": params_dir.name, "env_kwargs": env_kwargs}
+
+
+def _zoo(spec: ParsedSpec, folder: Path, dt: float) -> tuple[Any, dict[str, Any]]:
+    defaults, info = _zoo_defaults(spec, folder)
     which = spec.options.get("model", "last")
-    candidates = {"last": folder / f"{env_id}.zip", "best": folder / "best_model.zip"}
+    candidates = {"last": folder / f"{info['env_id']}.zip", "best": folder / "best_model.zip"}
     if which not in candidates:
         raise _fail(spec, f"model must be 'last' or 'best', got {which!r}")
     path = candidates[which]
     if not path.is_file():
         raise _fail(spec, f"the run folder has no {path.name}")
-    vecnorm = params_dir / "vecnormalize.pkl"
-    if vecnorm.is_file():
-        defaults["vecnormalize"] = str(vecnorm)
     inner = ParsedSpec(
         spec.text, spec.label, str(path), {k: v for k, v in spec.options.items() if k != "model"}
     )
-    policy, info = _sb3_zip(inner, path, dt, defaults)
-    return policy, {**info, "zoo_folder": str(folder), "env_id": env_id, "env_kwargs": env_kwargs}
+    policy, zip_info = _sb3_zip(inner, path, dt, defaults)
+    return policy, {**zip_info, "zoo_folder": str(folder), **info}
 
 
 def _export(spec: ParsedSpec, stem: Path, dt: float) -> tuple[Any, dict[str, Any]]:

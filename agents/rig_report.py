@@ -29,10 +29,12 @@ import numpy as np
 
 from ballbeam_gym.lab.cli import (
     add_executor_arguments,
+    add_output_arguments,
     command_line,
     executor_from_args,
     resolve_specs,
     results_folder,
+    run_main,
 )
 from ballbeam_gym.lab.metrics import BAND_M, metrics
 from ballbeam_gym.lab.outputs import write_csv
@@ -347,20 +349,29 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m ballbeam_gym.agents.rig_report", description=__doc__.split("\n\n")[0]
     )
-    parser.add_argument("--out", required=True, help="folder for the tables")
     parser.add_argument("--policy", nargs="+", default=list(DEFAULT_POLICIES), help="policy specs")
     parser.add_argument("--no-holdout", action="store_true", help="skip the holdout suite")
-    parser.add_argument(
-        "--overwrite", action="store_true", help="replace an --out folder of something else"
-    )
     add_executor_arguments(parser)
+    add_output_arguments(parser, "rig-report")
     args = parser.parse_args(argv)
-    folder = results_folder(parser, args)
+    folder = results_folder(
+        parser,
+        args,
+        "rig-report",
+        (
+            "scorecard.csv",
+            "scorecard.md",
+            "pairs.csv",
+            "smoothness.csv",
+            "smoothness.md",
+            "holdout.md",
+        ),
+    )
     resolved = resolve_specs(parser, args.policy)  # every spec checked before any episode
     labels = {p.spec: p.label for p in resolved}
     start = time.perf_counter()
     study = rig_study(
-        list(labels), labels, holdout=not args.no_holdout, executor=executor_from_args(args)
+        list(labels), labels, holdout=not args.no_holdout, executor=executor_from_args(args, parser)
     )
     classical = [p.label for p in resolved if p.kind == "tuned" or "controller" in p.provenance]
     learned = [p.label for p in resolved if p.label not in classical]
@@ -391,4 +402,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_main(main))

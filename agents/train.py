@@ -238,6 +238,11 @@ def train(
         policy_kwargs=hp.get("policy_kwargs"),
         **algo_kwargs,
     )
+    # What the zips were trained on, for the resolver (ballbeam_gym.agents.resolve.TRAINING_ATTRIBUTE).
+    model.ballbeam_training = {
+        "obs": "features",
+        "frame_skip": int(env_kwargs.get("frame_skip", 1)),
+    }
     start = time.perf_counter()
     model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar)
     wall = time.perf_counter() - start

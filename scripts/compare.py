@@ -6,7 +6,9 @@
     python scripts/compare.py --suite tracking --policy tsfadsc lqr
     python scripts/compare.py --suite all --out results/leaderboard
 
-Writes into ``--out`` (replacing an earlier run's folder only once everything is written):
+Writes into ``--out`` (default: a new folder ``results/compare-<date>-<time>``; an earlier run
+of this project's there is replaced only once everything is written, and files the project did not
+write are never touched, see ``ballbeam_gym.lab.outputs``):
 ``scorecard.csv``, ``pairs.csv`` and ``scorecard.md`` (one row per policy, suite and mode, with
 95 % intervals and paired tests), ``episodes.csv`` (every episode's metrics), and with the paper
 suite ``metrics.csv``, the paper's figures with every policy overlaid (``figures/``) and the
@@ -31,12 +33,14 @@ from ballbeam_gym.lab import runner
 from ballbeam_gym.lab.benchmark import pendulum_step_time
 from ballbeam_gym.lab.cli import (
     add_executor_arguments,
+    add_output_arguments,
     add_policy_arguments,
     command_line,
     executor_from_args,
     positive_float,
     resolve_specs,
     results_folder,
+    run_main,
 )
 from ballbeam_gym.lab.experiments import CSV_COLUMNS, paper_rows
 from ballbeam_gym.lab.metrics import METRIC_COLUMNS
@@ -44,6 +48,12 @@ from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.report import EXPLANATIONS, check_claims, metrics_table, render_report
 from ballbeam_gym.lab.scorecard import paired_tests, scorecard_rows, write_scorecard
 from ballbeam_gym.lab.suites import get_suite, suite_names
+
+#: What a comparison writes into its folder.
+OUTPUTS = (
+    "scorecard.csv", "scorecard.md", "pairs.csv", "episodes.csv", "metrics.csv", "report.md",
+    "figures", "timing.md",
+)  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,10 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         choices=[*suite_names(), "all"],
         help="suites to run (default: paper)",
     )
-    parser.add_argument("--out", default="results", help="results folder (default: results)")
-    parser.add_argument(
-        "--overwrite", action="store_true", help="replace a folder that is not an earlier run"
-    )
+    add_output_arguments(parser, "compare")
     parser.add_argument(
         "--seconds",
         type=positive_float,
@@ -76,9 +83,9 @@ def main(argv: list[str] | None = None) -> int:
 
     names = suite_names() if "all" in args.suite else list(dict.fromkeys(args.suite))
     specs = args.policy or builtin_names()
-    folder = results_folder(parser, args)
+    folder = results_folder(parser, args, "compare", OUTPUTS)
     resolved = resolve_specs(parser, specs)
-    executor = executor_from_args(args)
+    executor = executor_from_args(args, parser)
     suites = {}
     for name in names:
         suite = get_suite(name)
@@ -103,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         executor=executor,
         record=lambda name: figures and name == "paper",
         batched={r.spec: r.batched for r in resolved},
+        labels={r.spec: r.label for r in resolved},
     )
     simulated = time.perf_counter() - start
 
@@ -224,4 +232,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_main(main))

@@ -43,10 +43,12 @@ from ballbeam_gym.controllers.tuned import tuned_names
 
 from ballbeam_gym.lab.cli import (
     add_executor_arguments,
+    add_output_arguments,
     command_line,
     executor_from_args,
     positive_int,
     results_folder,
+    run_main,
 )
 from ballbeam_gym.lab.experiments import CSV_COLUMNS, SweepRanges, paper_rows, sweep, sweep_summary
 from ballbeam_gym.lab.outputs import write_csv
@@ -74,8 +76,6 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default="results/report")
-    parser.add_argument("--overwrite", action="store_true")
     parser.add_argument("--sweep-episodes", type=positive_int, default=1000)
     parser.add_argument(
         "--nmpc-sweep-episodes",
@@ -85,9 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--seed", type=int, default=0, help="the sweep's seed")
     add_executor_arguments(parser)
+    add_output_arguments(parser, "report")
     args = parser.parse_args(argv)
-    folder = results_folder(parser, args)
-    executor = executor_from_args(args)
+    folder = results_folder(
+        parser,
+        args,
+        "report",
+        ("metrics.csv", "consistent.csv", "smoothness.csv", "sensitivity.csv", "report.md"),
+    )
+    executor = executor_from_args(args, parser)
     start = time.perf_counter()
     command = command_line(argv, "scripts/report.py")
 
@@ -331,4 +337,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_main(main))

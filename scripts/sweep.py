@@ -23,12 +23,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ballbeam_gym.lab.cli import (
     add_executor_arguments,
+    add_output_arguments,
     add_policy_arguments,
     command_line,
     executor_from_args,
     positive_int,
     resolve_specs,
     results_folder,
+    run_main,
 )
 from ballbeam_gym.lab.experiments import (
     EPISODE_KEYS,
@@ -45,17 +47,14 @@ def main(argv: list[str] | None = None) -> int:
     add_policy_arguments(parser, default=["tsfadsc", "smc", "dsc", "lqr"])
     parser.add_argument("--episodes", type=positive_int, default=500)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="results/sweep")
-    parser.add_argument(
-        "--overwrite", action="store_true", help="replace a folder that is not an earlier run"
-    )
     parser.add_argument("--no-figures", action="store_true")
     add_executor_arguments(parser)
+    add_output_arguments(parser, "sweep")
     args = parser.parse_args(argv)
-    folder = results_folder(parser, args)
+    folder = results_folder(parser, args, "sweep", ("sweep.csv", "sweep.md", "sweep_*.png"))
     resolved = resolve_specs(parser, args.policy)
     labels = {r.spec: r.label for r in resolved}
-    executor = executor_from_args(args)
+    executor = executor_from_args(args, parser)
     ranges = SweepRanges()
     start = time.perf_counter()
     results = sweep(
@@ -137,4 +136,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_main(main))

@@ -5,15 +5,20 @@
     python scripts/tune.py --policy tsfadsc --trials 1000 --budget 40000 --storage sqlite:///runs/tune.db \\
         --study tsfadsc --export controllers/configs/tsfadsc-tuned.json
 
-The tuning distribution, the objective, the pruning and the budget are documented in
-``ballbeam_gym.lab.tuning``. ``--export`` writes the best complete trial as a tuned configuration
-(``ballbeam_gym.controllers.tuned``) with its provenance; it then loads by name (``tsfadsc-tuned``) in every
-script. Several tuner processes may share one study (same ``--storage`` and ``--study``).
+The tuning distribution, the objective, the pruning, the budget and a study's identity are
+documented in ``ballbeam_gym.lab.tuning``. ``--export`` writes the best complete trial as a tuned
+configuration (``ballbeam_gym.controllers.tuned``) with its provenance; it then loads by name
+(``tsfadsc-tuned``) in every script. An export into the package's own configurations
+(``controllers/configs/``) must beat the controller's default design and the configuration it
+replaces on the study's objective, over the study's episodes, or it is refused (``--force``
+ships it anyway). Several tuner processes may share one study (same ``--storage`` and ``--study``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -29,33 +34,69 @@ from ballbeam_gym.lab.cli import (
     executor_from_args,
     positive_float,
     positive_int,
+    run_main,
 )
+from ballbeam_gym.lab.progress import progress_bar
 from ballbeam_gym.lab.tuning import (
     BATCHES,
     EPISODES_PER_TRIAL,
     TUNING_SEED,
+    check_options,
     controller_space,
-    make_storage,
+    objective,
+    run_design,
     tune,
 )
 
 
-def _storage(text: str) -> str:
-    if text.startswith("sqlite:///"):
-        Path(text[len("sqlite:///") :]).parent.mkdir(parents=True, exist_ok=True)
-    elif text.startswith("journal:"):
-        Path(text[len("journal:") :]).parent.mkdir(parents=True, exist_ok=True)
-    try:
-        make_storage(text)
-    except Exception as err:
-        raise argparse.ArgumentTypeError(f"cannot open the storage {text!r}: {err}") from None
-    return text
+def _storage_path(url: str) -> Path | None:
+    for prefix in ("sqlite:///", "journal:"):
+        if url.startswith(prefix):
+            return Path(url[len(prefix) :])
+    return None
+
+
+def _writable_folder(path: Path) -> str | None:
+    """Why files cannot be created in ``path``'s folder (None when they can)."""
+    folder = path.parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        return f"{folder} is not a folder"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return f"{folder} is not writable"
+    return None
+
+
+def _check_export(path: Path, name: str) -> str | None:
+    """Why ``--export`` may not write ``path`` (None when it may)."""
+    from ballbeam_gym.controllers.tuned import FORMAT
+
+    if path.suffix != ".json":
+        return f"--export {path} must be a .json file"
+    if path.exists():
+        if not path.is_file():
+            return f"--export {path} exists and is not a file"
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            data = None
+        if not (isinstance(data, dict) and data.get("format") == FORMAT and "provenance" in data):
+            return f"--export {path} exists and is not a tuned configuration this project wrote"
+        if data.get("controller") != name:
+            return f"--export {path} is a configuration of {data.get('controller')!r}, not {name!r}"
+        if not os.access(path, os.W_OK):
+            return f"--export {path} is not writable"
+    return _writable_folder(path)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
-        "--policy", required=True, help="the controller to tune: dsc, tsfadsc, smc, lqr, nmpc"
+        "--policy",
+        required=True,
+        help="the controller to tune, with options fixed for every trial: dsc, tsfadsc, smc, "
+        "lqr, nmpc (e.g. tsfadsc:adaptation=projection)",
     )
     parser.add_argument(
         "--trials",
@@ -65,7 +106,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--storage",
-        type=_storage,
         default="sqlite:///runs/tune.db",
         help="Optuna storage URL, or journal:<path>",
     )
@@ -96,75 +136,137 @@ def main(argv: list[str] | None = None) -> int:
         metavar="JSON",
         help="write the best trial as a tuned configuration",
     )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="export into the package's configurations even if the best trial does not beat the "
+        "default design and the configuration it replaces",
+    )
     add_executor_arguments(parser)
     args = parser.parse_args(argv)
+    from ballbeam_gym.controllers.tuned import CONFIGS_DIR, write_tuned
+
     try:
-        name = parse_spec(args.policy).target
+        spec = parse_spec(args.policy)
+        name = spec.target
         controller_space(name)
+        fixed = check_options(name, spec.options)
     except (PolicySpecError, ValueError) as err:
         parser.error(str(err))
     if args.batches > args.episodes:
         parser.error(f"--batches ({args.batches}) must not exceed --episodes ({args.episodes})")
+    storage_file = _storage_path(args.storage)
+    if storage_file is not None:
+        why = _writable_folder(storage_file)
+        if why is None and storage_file.exists() and not os.access(storage_file, os.W_OK):
+            why = f"{storage_file} is not writable"
+        if why:
+            parser.error(f"--storage {args.storage}: {why}")
+    export = Path(args.export) if args.export else None
+    shipped = False
+    if export is not None:
+        why = _check_export(export, name)
+        if why:
+            parser.error(why)
+        shipped = export.resolve().parent == CONFIGS_DIR.resolve()
     study_name = args.study or name
-    executor = executor_from_args(args)
+    executor = executor_from_args(args, parser)
     parallel = args.parallel or getattr(executor, "workers", 1)
     start = time.perf_counter()
+    bar = progress_bar(args.trials, f"tuning {name}", unit="trial")
 
     def report(trial) -> None:
         value = f"{trial.value:.4f}" if trial.state.name == "COMPLETE" else trial.state.name.lower()
-        print(f"  trial {trial.number}: {value} {trial.params}", file=sys.stderr)
+        bar.update(1)
+        bar.set_postfix_str(f"trial {trial.number}: {value}")
+        if not sys.stderr.isatty():
+            print(f"  trial {trial.number}: {value} {trial.params}", file=sys.stderr)
 
-    study = tune(
-        name, trials=args.trials, storage=args.storage, study_name=study_name, seed=args.seed,
-        budget=args.budget, episodes=args.episodes, batches=args.batches, seconds=args.seconds,
-        executor=executor, parallel=parallel, progress=report,
-        command=command_line(argv, "scripts/tune.py"),
-    )  # fmt: skip
+    try:
+        with bar:
+            study = tune(
+                name, trials=args.trials, storage=args.storage, study_name=study_name,
+                seed=args.seed, budget=args.budget, episodes=args.episodes, batches=args.batches,
+                seconds=args.seconds, executor=executor, parallel=parallel, progress=report,
+                command=command_line(argv, "scripts/tune.py"), options=fixed,
+            )  # fmt: skip
+    except ValueError as err:  # a study of another identity: refused before any trial
+        parser.error(str(err))
     import optuna
 
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    pruned = [t for t in study.trials if t.state == optuna.trial.TrialState.PRUNED]
+    states = optuna.trial.TrialState
+    complete = [t for t in study.trials if t.state == states.COMPLETE]
+    pruned = [t for t in study.trials if t.state == states.PRUNED]
+    failed = [t for t in study.trials if t.state == states.FAIL]
     spent = sum(t.user_attrs.get("episode_seconds", 0.0) for t in study.trials)
     print(
         f"study {study_name!r}: {len(study.trials)} trials ({len(complete)} complete, "
-        f"{len(pruned)} pruned), "
+        f"{len(pruned)} pruned, {len(failed)} failed), "
         f"{spent:.0f} simulated episode-seconds, {time.perf_counter() - start:.0f} s in this run"
     )
     if not complete:
-        print("no complete trial yet")
-        return 0
+        print("no complete trial yet" + ("; nothing exported" if export else ""))
+        return 1 if export else 0
     best = study.best_trial
     print(f"best: trial {best.number}, J = {best.value:.4f}, {best.params}")
-    if args.export:
-        from ballbeam_gym.controllers.space import build_kwargs
-        from ballbeam_gym.controllers.tuned import write_tuned
+    if export is None:
+        return 0
+    from ballbeam_gym.controllers.space import build_kwargs
 
-        cls, space = controller_space(name)
-        params = {
-            k: list(v) if isinstance(v, tuple) else v
-            for k, v in build_kwargs(cls, space, best.params).items()
-        }
-        provenance = {
-            "study": study_name,
-            "storage": args.storage,
-            "trials": len(study.trials),
-            "complete_trials": len(complete),
-            "pruned_trials": len(pruned),
-            "best_trial": best.number,
-            "score": best.value,
-            "budget_episode_seconds": spent,
-            "episodes_per_trial": args.episodes,
-            "episode_seconds": args.seconds,
-            "tuning_seed": TUNING_SEED,
-            "sampler_seed": args.seed,
-            "objective": "ballbeam_gym.lab.tuning.objective",
-            "commands": study.user_attrs.get("commands", []),
-            "exported_by": command_line(argv, "scripts/tune.py"),
-        }
-        path = write_tuned(args.export, name, params, provenance)
-        print(f"wrote {path}")
+    cls, space = controller_space(name)
+    params = {
+        k: list(v) if isinstance(v, tuple) else v
+        for k, v in {**fixed, **build_kwargs(cls, space, best.params)}.items()
+    }
+    checks = {}
+    if shipped:
+        # The same check for the new configuration, the default design and the one it replaces.
+        checks["new"] = best.value
+        checks["default"] = objective(
+            run_design(name, fixed, args.episodes, args.seconds, executor)
+        )
+        if export.exists():
+            old = json.loads(export.read_text())
+            old_params = {
+                k: tuple(v) if isinstance(v, list) else v for k, v in old["params"].items()
+            }
+            checks["replaced"] = objective(
+                run_design(name, old_params, args.episodes, args.seconds, executor)
+            )
+        worse = {k: v for k, v in checks.items() if k != "new" and v < best.value}
+        print(", ".join(f"J {k} {v:.4f}" for k, v in checks.items()))
+        if worse and not args.force:
+            print(
+                f"refused: the best trial (J = {best.value:.4f}) does not beat "
+                + " and ".join(f"the {k} design (J = {v:.4f})" for k, v in worse.items())
+                + f" on the study's {args.episodes} episodes; {export} is unchanged "
+                "(--force exports it anyway)",
+                file=sys.stderr,
+            )
+            return 1
+    provenance = {
+        "study": study_name,
+        "storage": args.storage,
+        "trials": len(study.trials),
+        "complete_trials": len(complete),
+        "pruned_trials": len(pruned),
+        "failed_trials": len(failed),
+        "best_trial": best.number,
+        "score": best.value,
+        "budget_episode_seconds": spent,
+        "episodes_per_trial": args.episodes,
+        "episode_seconds": args.seconds,
+        "tuning_seed": TUNING_SEED,
+        "sampler_seed": args.seed,
+        "objective": "ballbeam_gym.lab.tuning.objective",
+        "export_checks": checks,
+        "commands": study.user_attrs.get("commands", []),
+        "exported_by": command_line(argv, "scripts/tune.py"),
+    }
+    path = write_tuned(export, name, params, provenance)
+    print(f"wrote {path}")
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_main(main))

@@ -28,7 +28,7 @@ from ballbeam_gym.lab.metrics import (
     settling_time,
     total_variation_rate,
 )
-from ballbeam_gym.lab.outputs import MARKER
+from ballbeam_gym.lab.outputs import MARKER, RECORD
 from ballbeam_gym.lab.rollout import Trajectory, rollout, rollout_batch
 from ballbeam_gym.lab.scorecard import SCORECARD_COLUMNS
 from ballbeam_gym.lab.suites import Episode, get_suite
@@ -309,7 +309,7 @@ def test_compare_writes_the_same_bytes_on_one_and_on_two_workers(compared):
         assert len(list(csv.DictReader(f))) == 2 * 8
     assert "# Reproduction report" in (compared / "jobs1" / "report.md").read_text()
     for jobs in ("1", "2"):
-        record = json.loads((compared / f"jobs{jobs}" / MARKER).read_text())
+        record = json.loads((compared / f"jobs{jobs}" / RECORD).read_text())
         assert record["complete"] is True
         assert record["suites"]["paper"] == {
             "version": "1-1s", "fingerprint": short.fingerprint(), "episodes": 8
@@ -321,9 +321,9 @@ def test_compare_writes_the_same_bytes_on_one_and_on_two_workers(compared):
 
 def test_a_second_compare_run_replaces_the_first(compared):
     out = compared / "jobs1"
-    (out / "stale.txt").write_text("from an earlier run")
+    before = sorted(p.name for p in out.iterdir())
     assert _compare_main()([*COMPARE, "--out", str(out), "--jobs", "1"]) == 0
-    assert not (out / "stale.txt").exists() and (out / MARKER).is_file()
+    assert sorted(p.name for p in out.iterdir()) == before and (out / MARKER).is_file()
     for name in TABLES:
         assert (out / name).read_bytes() == (compared / "jobs2" / name).read_bytes()
     assert sorted(p.name for p in compared.iterdir()) == ["jobs1", "jobs2"]  # no temp folders

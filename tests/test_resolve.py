@@ -256,8 +256,9 @@ def test_sb3_zip_at_frame_skip_20_holds_its_action_for_20_ms(ppo_zip):
     model = PPO.load(ppo_zip, device="cpu")
     first, _ = model.predict(traj.observations[0].astype(np.float32), deterministic=True)
     assert traj.inputs[0] == pytest.approx(float(first[0]), abs=1e-6)
-    # Loaded without its period it decides every ms: a different policy (documented default).
-    assert resolve_policy(str(ppo_zip)).provenance["frame_skip"] == 1
+    # A bare zip records no period: it must be named, never assumed.
+    with pytest.raises(PolicySpecError, match=r"does not record its control period.*frame_skip=20"):
+        resolve_policy(str(ppo_zip))
 
 
 def test_agents_train_run_and_its_export_stem(train_run):
@@ -297,8 +298,8 @@ def test_agents_train_run_and_its_export_stem(train_run):
         ("{module}:TwoActions", r"shape \(2,\); expected one voltage"),
         ("{module}:NonFinite", "non-finite voltage"),
         ("{dqn}", "not one voltage"),
-        ("{ppo}:frame_skip=0", "frame_skip must be an integer >= 1"),
-        ("{ppo}:frame_skip=2.5", "frame_skip must be an integer >= 1"),
+        ("{ppo}:frame_skip=0", r"frame_skip must be an integer in \[1, 100000\]"),
+        ("{ppo}:frame_skip=2.5", r"frame_skip must be an integer in \[1, 100000\]"),
         ("{ppo}:lr=3", "unknown option"),
         ("{ppo}:obs=pixels", "obs must be"),
         ("{not_a_zip}", "not a Stable-Baselines3 model zip"),

@@ -1,11 +1,10 @@
 import csv
-import json
 import math
 
 import numpy as np
 import pytest
 
-from ballbeam_gym.lab.outputs import MARKER, ResultsFolder, cell, write_csv
+from ballbeam_gym.lab.outputs import cell, write_csv
 from ballbeam_gym.lab.runner import EpisodeResult
 from ballbeam_gym.lab.scorecard import (
     PAIR_COLUMNS,
@@ -149,68 +148,3 @@ def test_write_csv_gives_equal_bytes_for_equal_numbers(tmp_path):
     assert data == (tmp_path / "y.csv").read_bytes() == b"a,b\n0.333333,\ninf,\n"
 
 
-# --- results folders -----------------------------------------------------------------------------------
-def _write_run(out, files, record=None):
-    folder = ResultsFolder(out)
-    with folder as tmp:
-        for name, text in files.items():
-            (tmp / name).write_text(text)
-        folder.record.update(record or {})
-    return folder
-
-
-def _snapshot(folder):
-    return {p.name: p.read_bytes() for p in folder.iterdir()}
-
-
-def test_results_folder_is_written_whole_with_its_run_record(tmp_path):
-    out = tmp_path / "results"
-    _write_run(out, {"a.csv": "1\n"}, {"command": "a test"})
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no temp folder left
-    record = json.loads((out / MARKER).read_text())
-    assert record["complete"] is True and record["command"] == "a test" and "python" in record
-
-
-def test_an_exception_inside_leaves_the_earlier_folder_untouched(tmp_path):
-    out = tmp_path / "results"
-    _write_run(out, {"a.csv": "earlier\n"})
-    before = _snapshot(out)
-    for error in (RuntimeError("a failed run"), KeyboardInterrupt()):
-        with pytest.raises(type(error)), ResultsFolder(out) as tmp:
-            (tmp / "a.csv").write_text("half written\n")
-            raise error
-        assert _snapshot(out) == before
-        assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
-
-
-def test_a_second_run_replaces_the_earlier_one(tmp_path, capsys):
-    out = tmp_path / "results"
-    _write_run(out, {"a.csv": "first\n", "stale.csv": "only in the first run\n"})
-    _write_run(out, {"a.csv": "second\n"})
-    assert sorted(_snapshot(out)) == ["a.csv", MARKER]
-    assert (out / "a.csv").read_text() == "second\n"
-    assert "replaced the earlier results" in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
-
-
-def test_a_folder_that_is_not_an_earlier_run_is_refused_unless_overwrite(tmp_path):
-    out = tmp_path / "mine"
-    out.mkdir()
-    (out / "thesis.tex").write_text("precious")
-    with pytest.raises(ValueError, match=f"holds no {MARKER}"):
-        ResultsFolder(out)
-    assert (out / "thesis.tex").read_text() == "precious"
-    folder = ResultsFolder(out, overwrite=True)
-    with folder as tmp:
-        (tmp / "a.csv").write_text("1\n")
-    assert sorted(_snapshot(out)) == ["a.csv", MARKER]
-    empty = tmp_path / "empty"
-    empty.mkdir()
-    _write_run(empty, {"a.csv": "1\n"})  # an empty folder is fine
-    a_file = tmp_path / "notes.txt"
-    a_file.write_text("x")
-    with pytest.raises(ValueError, match="is an existing file"):
-        ResultsFolder(a_file)
-    with ResultsFolder(a_file, overwrite=True) as tmp:
-        (tmp / "a.csv").write_text("1\n")
-    assert a_file.is_dir() and (a_file / MARKER).is_file()

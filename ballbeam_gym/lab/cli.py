@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 __all__ = [
     "add_executor_arguments",
+    "add_output_arguments",
     "add_policy_arguments",
     "command_line",
     "count",
@@ -23,6 +25,7 @@ __all__ = [
     "positive_int",
     "resolve_specs",
     "results_folder",
+    "run_main",
 ]
 
 
@@ -89,11 +92,27 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def executor_from_args(args: argparse.Namespace) -> Any:
-    """The executor the arguments name."""
+_EXECUTORS: list[Any] = []
+
+
+def executor_from_args(
+    args: argparse.Namespace, parser: argparse.ArgumentParser | None = None
+) -> Any:
+    """The executor the arguments name (closed by :func:`run_main` when the script ends).
+
+    A Ray address that does not answer stops the script with the parser's error when ``parser``
+    is given.
+    """
     from .executors import make_executor
 
-    return make_executor(args.executor, jobs=args.jobs, address=args.address)
+    try:
+        executor = make_executor(args.executor, jobs=args.jobs, address=args.address)
+    except (ConnectionError, ValueError) as err:
+        if parser is None:
+            raise
+        parser.error(str(err))
+    _EXECUTORS.append(executor)
+    return executor
 
 
 def resolve_specs(parser: argparse.ArgumentParser, specs: Sequence[str]) -> list[Any]:
@@ -117,18 +136,67 @@ def resolve_specs(parser: argparse.ArgumentParser, specs: Sequence[str]) -> list
     return resolved
 
 
-def results_folder(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
+OVERWRITE_HELP = (
+    "write into a folder that holds files this project did not write (they are never touched: "
+    "only the files an earlier run of this project wrote there are replaced), or replace an "
+    "earlier run that would otherwise be refused"
+)
+
+
+def add_output_arguments(parser: argparse.ArgumentParser, tool: str) -> None:
+    """``--out`` (default: a new folder ``results/<tool>-<date>-<time>``) and ``--overwrite``."""
+    parser.add_argument(
+        "--out",
+        default=None,
+        help=f"results folder (default: a new folder results/{tool}-<date>-<time> of its own)",
+    )
+    parser.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
+
+
+def results_folder(
+    parser: argparse.ArgumentParser,
+    args: argparse.Namespace,
+    tool: str,
+    outputs: Sequence[str],
+    replace_earlier: bool = True,
+) -> Any:
     """The :class:`~ballbeam_gym.lab.outputs.ResultsFolder` of ``--out`` / ``--overwrite``.
 
-    A folder that is neither empty nor an earlier run stops the script with the parser's error,
-    before any episode runs.
+    Every refusal (see :mod:`ballbeam_gym.lab.outputs`) stops the script with the parser's error,
+    before any episode runs. ``args.out`` is set to the folder's path.
     """
-    from .outputs import ResultsFolder
+    from .outputs import ResultsFolder, default_out
 
+    if args.out is None:
+        args.out = str(default_out(tool))
     try:
-        return ResultsFolder(args.out, overwrite=args.overwrite)
+        return ResultsFolder(
+            args.out, tool=tool, outputs=outputs, overwrite=args.overwrite,
+            replace_earlier=replace_earlier,
+        )  # fmt: skip
     except ValueError as err:
         parser.error(str(err))
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)
+
+
+def run_main(main: Callable[[], int]) -> int:
+    """Run a script's ``main`` so that SIGTERM unwinds like Ctrl-C.
+
+    On SIGTERM (or SIGINT) the script raises, its results folder discards the unfinished run and
+    the executor stops its workers; the previous results stay as they were.
+    """
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return main()
+    except KeyboardInterrupt:
+        print("interrupted; the previous results are unchanged", file=sys.stderr)
+        return 130
+    finally:
+        while _EXECUTORS:
+            _EXECUTORS.pop().close()
 
 
 def command_line(argv: Sequence[str] | None, script: str) -> str:

@@ -17,7 +17,82 @@ import numpy as np
 
 from ..scenarios import Scenario
 
-__all__ = ["PredictPolicy", "Trajectory", "episode_info", "rollout", "rollout_batch"]
+__all__ = [
+    "PolicyStepError",
+    "PredictPolicy",
+    "Trajectory",
+    "checked_actions",
+    "episode_info",
+    "rollout",
+    "rollout_batch",
+]
+
+
+class PolicyStepError(RuntimeError):
+    """A policy's ``predict`` raised, or returned actions that are not one finite voltage per row.
+
+    Attributes:
+        step: the control step (0 is the first ``predict`` of the episode).
+        time_s: the simulated time of that step (s).
+        rows: the rows of a batch that failed (``None``: the policy raised, for the whole batch).
+        reason: what was wrong.
+    """
+
+    def __init__(self, step: int, time_s: float, rows: list[int] | None, reason: str) -> None:
+        super().__init__(f"at step {step} (t = {time_s:.3f} s): {reason}")
+        self.step = step
+        self.time_s = time_s
+        self.rows = rows
+        self.reason = reason
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.step, self.time_s, self.rows, self.reason))
+
+
+def checked_actions(action: Any, n: int | None) -> tuple[np.ndarray | None, list[int] | None, str]:
+    """One finite voltage per observation, or why not.
+
+    Args:
+        action: what ``predict`` returned as actions.
+        n: rows of the batch, or None for a single observation.
+
+    Returns:
+        ``(actions as float32 of shape (1,) or (n, 1), None, "")`` when they are good, else
+        ``(None, failing rows or None, reason)``.
+    """
+    try:
+        arr = np.asarray(action)
+    except Exception as err:
+        return None, None, f"predict() returned {type(action).__name__}, not an array ({err})"
+    if arr.dtype.kind not in "fiu":
+        return None, None, f"predict() returned {arr.dtype} actions, not real volts"
+    valid = {(), (1,), (1, 1)} if n is None else {(n, 1), (n,)}
+    if arr.shape not in valid:
+        expected = "(1,)" if n is None else f"({n}, 1)"
+        return None, None, f"predict() returned actions of shape {arr.shape}, expected {expected}"
+    flat = arr.astype(np.float64).reshape(-1)
+    bad = np.flatnonzero(~np.isfinite(flat))
+    if bad.size:
+        rows = bad.tolist() if n is not None else None
+        return None, rows, f"predict() returned a non-finite voltage {flat[bad[0]]!r}"
+    shape = (1,) if n is None else (n, 1)
+    return flat.astype(np.float32).reshape(shape), None, ""
+
+
+def _predict(
+    policy: Any, obs: Any, state: Any, start: Any, n: int | None, step: int, t: float
+) -> tuple[np.ndarray, Any]:
+    """``policy.predict`` with its failures as :class:`PolicyStepError`."""
+    try:
+        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+    except Exception as err:
+        raise PolicyStepError(
+            step, t, None, f"predict() raised {type(err).__name__}: {err}"
+        ) from err
+    checked, rows, reason = checked_actions(action, n)
+    if checked is None:
+        raise PolicyStepError(step, t, rows, reason)
+    return checked, state
 
 
 class PredictPolicy(Protocol):
@@ -176,8 +251,10 @@ def rollout(
         stops.append(on_stop)
 
     record(obs, abs(base.state[2]) >= base.params.x3_stop)
+    step = 0
     while True:
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+        action, state = _predict(policy, obs, state, start, None, step, base.t)
+        step += 1
         start = np.array([False])
         d = _diagnostics(policy, state)
         if d is not None:
@@ -304,7 +381,7 @@ def rollout_batch(
     done_before = np.zeros(n, dtype=bool)
     k = 0
     while active.any():
-        actions, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+        actions, state = _predict(policy, obs, state, start, n, k, float(base.t.max()))
         keep = k % record_every == 0
         obs, _, term, trunc, step_infos = venv.step(actions)
         k += 1

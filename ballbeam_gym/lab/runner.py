@@ -26,10 +26,23 @@ import numpy as np
 
 from .executors import Executor, SerialExecutor
 from .metrics import BAND_M, metrics
-from .rollout import Trajectory, rollout, rollout_batch
+from .progress import progress_bar
+from .rollout import PolicyStepError, Trajectory, rollout, rollout_batch
 from .suites import Episode, Suite, get_suite
 
-__all__ = ["CHUNK", "EpisodeResult", "evaluate", "policy_timing", "run_episodes"]
+__all__ = [
+    "CHUNK",
+    "EpisodeResult",
+    "PolicyRunError",
+    "evaluate",
+    "policy_timing",
+    "run_episodes",
+]
+
+
+class PolicyRunError(RuntimeError):
+    """A policy failed in a run; the message names the spec, the suite, the episode and the step."""
+
 
 #: Rows per vector-env run of a batched policy: fixed, so the results never depend on scheduling.
 CHUNK = 200
@@ -91,6 +104,8 @@ def run_episodes(
     batched: bool | None = None,
     record_every: int = 1,
     chunk: int = CHUNK,
+    label: str | None = None,
+    suite: str = "",
 ) -> list[EpisodeResult]:
     """Run one policy on episodes and measure them.
 
@@ -106,10 +121,22 @@ def run_episodes(
             :func:`~ballbeam_gym.lab.rollout.rollout_batch`); the voltage's smoothness metrics
             need 1.
         chunk: rows per vector-env run.
+        label: the policy's name in error messages (default: its ``spec`` or class name).
+        suite: the suite's name in error messages.
 
     Returns:
         One result per episode, in index order.
+
+    Raises:
+        PolicyRunError: when the policy raises or returns anything but one finite voltage per
+            observation, naming the policy, the suite, the episode's index and the step.
     """
+    name = label or str(getattr(policy, "spec", None) or type(policy).__name__)
+
+    def failure(e: Episode, err: PolicyStepError) -> PolicyRunError:
+        where = f" of suite {suite!r}" if suite else ""
+        return PolicyRunError(f"policy {name!r} failed on episode {e.index}{where} {err}")
+
     if batched is None:
         batched = bool(getattr(policy, "batched", True))
     results: list[EpisodeResult] = []
@@ -118,34 +145,56 @@ def run_episodes(
         m = metrics(traj, band=BAND_M, success_rule=success_rule)
         results.append(EpisodeResult(e.index, m, traj if record else None))
 
+    def single(e: Episode) -> Trajectory:
+        wrapper = None
+        if e.rig is not None:
+            from ..wrappers import RigWrapper
+
+            def wrapper(env: Any, rig: dict[str, Any] = e.rig) -> Any:  # type: ignore[misc]
+                return RigWrapper(env, **rig)
+
+        return rollout(
+            policy, seed=e.seed, options=e.reset_options(), wrapper=wrapper, mode=e.mode,
+            episode_seconds=e.seconds,
+        )  # fmt: skip
+
     if batched:
         for rows in _chunks(episodes, chunk):
-            trajectories = rollout_batch(
-                policy,
-                len(rows),
-                options=_batched_options(rows),
-                seed=[e.seed for e in rows],
-                record_every=record_every,
-                rig=rows[0].rig,
-                diagnostics=None if record else _METRIC_DIAGNOSTICS,
-                observations=record,
-                episode_seconds=rows[0].seconds,
-            )
+            try:
+                trajectories = rollout_batch(
+                    policy,
+                    len(rows),
+                    options=_batched_options(rows),
+                    seed=[e.seed for e in rows],
+                    record_every=record_every,
+                    rig=rows[0].rig,
+                    diagnostics=None if record else _METRIC_DIAGNOSTICS,
+                    observations=record,
+                    episode_seconds=rows[0].seconds,
+                )
+            except PolicyStepError as err:
+                if err.rows:
+                    raise failure(rows[err.rows[0]], err) from err
+                # The policy raised for the whole batch: find its episode one row at a time.
+                for e in rows:
+                    try:
+                        single(e)
+                    except PolicyStepError as single_err:
+                        raise failure(e, single_err) from err
+                first, last = rows[0].index, rows[-1].index
+                where = f" of suite {suite!r}" if suite else ""
+                raise PolicyRunError(
+                    f"policy {name!r} failed on the batch of episodes {first}-{last}{where} {err} "
+                    "(no episode fails alone)"
+                ) from err
             for e, traj in zip(rows, trajectories, strict=True):
                 keep(e, traj)
     else:
         for e in sorted(episodes, key=lambda e: e.index):
-            wrapper = None
-            if e.rig is not None:
-                from ..wrappers import RigWrapper
-
-                def wrapper(env: Any, rig: dict[str, Any] = e.rig) -> Any:  # type: ignore[misc]
-                    return RigWrapper(env, **rig)
-
-            traj = rollout(
-                policy, seed=e.seed, options=e.reset_options(), wrapper=wrapper, mode=e.mode,
-                episode_seconds=e.seconds,
-            )  # fmt: skip
+            try:
+                traj = single(e)
+            except PolicyStepError as err:
+                raise failure(e, err) from err
             keep(e, traj)
     return sorted(results, key=lambda r: r.index)
 
@@ -175,10 +224,13 @@ def _resolved(spec: str, token: str = "") -> Any:
     return _POLICIES[key]
 
 
-def _task(task: tuple[str, list[Episode], str, bool, str]) -> list[EpisodeResult]:
+def _task(task: tuple[str, list[Episode], str, bool, str, str]) -> list[EpisodeResult]:
     """One (policy, chunk of episodes) task: plain arguments in, plain results out."""
-    spec, episodes, success_rule, record, token = task
-    return run_episodes(_resolved(spec, token), episodes, success_rule=success_rule, record=record)
+    spec, episodes, success_rule, record, token, suite = task
+    return run_episodes(
+        _resolved(spec, token), episodes, success_rule=success_rule, record=record, label=spec,
+        suite=suite,
+    )  # fmt: skip
 
 
 def evaluate(
@@ -188,6 +240,8 @@ def evaluate(
     executor: Executor | None = None,
     record: Callable[[str], bool] | None = None,
     batched: dict[str, bool] | None = None,
+    labels: dict[str, str] | None = None,
+    progress: bool | None = None,
 ) -> dict[tuple[str, str], list[EpisodeResult]]:
     """Run every policy on every suite.
 
@@ -198,13 +252,18 @@ def evaluate(
         record: ``record(suite name) -> bool``: keep that suite's trajectories (default: none).
         batched: ``{spec: whether its predict takes a batch}``, from the resolver's check; a
             policy that does not is run one episode at a time, each its own task.
+        labels: ``{spec: row name}`` for the progress bar (default: the specs).
+        progress: draw a progress bar of the episodes done (None: when stderr is a terminal).
 
     Returns:
         ``{(spec, suite name): results in episode order}``.
+
+    Raises:
+        PolicyRunError: naming the policy, the suite, the episode and the step of a failure.
     """
     executor = executor or SerialExecutor()
     token = new_token()
-    tasks: list[tuple[str, list[Episode], str, bool, str]] = []
+    tasks: list[tuple[str, list[Episode], str, bool, str, str]] = []
     names: list[str] = []
     for spec in specs:
         for item in suites:
@@ -214,11 +273,25 @@ def evaluate(
                 chunks = _chunks(suite.episodes)
             else:  # one observation at a time: spread the episodes over the workers
                 chunks = [[e] for e in suite.episodes]
-            tasks += [(spec, c, suite.success, keep, token) for c in chunks]
+            tasks += [(spec, c, suite.success, keep, token, suite.name) for c in chunks]
             names += [suite.name] * len(chunks)
     # Longest tasks first keeps the workers busy to the end; the results are put back in order.
     order = sorted(range(len(tasks)), key=lambda i: -len(tasks[i][1]))
-    done = executor.map(_task, [tasks[i] for i in order])
+    totals: dict[tuple[str, str], int] = {}
+    for task, name in zip(tasks, names, strict=True):
+        totals[task[0], name] = totals.get((task[0], name), 0) + len(task[1])
+    finished = dict.fromkeys(totals, 0)
+    bar = progress_bar(sum(totals.values()), "episodes", force=progress)
+
+    def on_result(j: int, results: list[EpisodeResult]) -> None:
+        key = (tasks[order[j]][0], names[order[j]])
+        finished[key] += len(results)
+        label = (labels or {}).get(key[0], key[0])
+        bar.set_postfix_str(f"{label} on {key[1]}: {finished[key]}/{totals[key]}")
+        bar.update(len(results))
+
+    with bar:
+        done = executor.map(_task, [tasks[i] for i in order], on_result=on_result)
     out: dict[tuple[str, str], list[EpisodeResult]] = {}
     for i, results in sorted(zip(order, done, strict=True), key=lambda pair: pair[0]):
         out.setdefault((tasks[i][0], names[i]), []).extend(results)

@@ -28,13 +28,30 @@ episode-second of every trial, pruned or not, is counted in the trial's user att
 **Storage**: any Optuna storage: a database URL (``sqlite:///runs/tune.db`` here; PostgreSQL or
 MySQL for several machines) or ``journal:<path>`` for a journal file. A study with the same name
 in the same storage resumes; several tuner processes, on one machine or many, can share it.
+Tuner processes that start together on a new storage create its tables one at a time (a file lock
+beside a SQLite or journal file; retries for a database server).
+
+**A study knows what it is.** Its identity (:func:`study_identity`: the controller, the options
+fixed for every trial, the search space, the budget, the episodes and their seed) is stored as
+the study's user attribute ``identity`` when the study is created; a run that would resume it
+with anything else is refused before any trial, naming the difference. Options that a search
+space sets (``smc:pole=4`` while ``pole`` is tuned) are refused too; the others are passed to
+every trial's controller. Each trial records the host and process that runs it; a trial left
+``RUNNING`` by a process of this host that died (``SIGKILL``, a crash) is marked ``FAIL`` when
+the study is next opened (its episode-seconds still count in the budget: they were spent).
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
+import json
 import math
-from collections.abc import Callable, Mapping, Sequence
+import os
+import socket
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -51,6 +68,9 @@ __all__ = [
     "controller_space",
     "make_storage",
     "objective",
+    "open_study",
+    "run_design",
+    "study_identity",
     "tune",
     "tuning_episodes",
 ]
@@ -143,27 +163,220 @@ def controller_space(name: str) -> tuple[type, tuple[Any, ...]]:
     return cls, space
 
 
-def _evaluate(task: tuple[str, dict[str, Any], int, int, float]) -> list[dict[str, Any]]:
+def _evaluate(
+    task: tuple[str, dict[str, Any], dict[str, Any], int, int, float],
+) -> list[dict[str, Any]]:
     """One batch of one trial: plain arguments in, the episodes' metrics out."""
     from ballbeam_gym.controllers.space import build_kwargs
 
-    name, values, first, count, seconds = task
+    name, fixed, values, first, count, seconds = task
     cls, space = controller_space(name)
-    controller = cls(**build_kwargs(cls, space, values))
+    controller = cls(**fixed, **build_kwargs(cls, space, values))
     episodes = tuning_episodes(first + count, seconds=seconds)[first:]
     return [r.metrics for r in run_episodes(controller, episodes)]
 
 
+@contextlib.contextmanager
+def _creation_lock(url: str) -> Iterator[None]:
+    """An exclusive lock beside a SQLite or journal file while its tables are created."""
+    path = None
+    if url.startswith("sqlite:///"):
+        path = Path(url[len("sqlite:///") :])
+    elif url.startswith("journal:"):
+        path = Path(url[len("journal:") :])
+    if path is None:
+        yield
+        return
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: retries only
+        yield
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(f"{path}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def make_storage(url: str) -> Any:
-    """An Optuna storage: ``journal:<path>`` for a journal file, anything else a database URL."""
+    """An Optuna storage: ``journal:<path>`` for a journal file, anything else a database URL.
+
+    Safe when several processes create the same new storage at once (see the module docstring).
+    """
     import optuna
 
     if url.startswith("journal:"):
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
 
-        return JournalStorage(JournalFileBackend(url[len("journal:") :]))
-    return optuna.storages.RDBStorage(url)
+        with _creation_lock(url):
+            return JournalStorage(JournalFileBackend(url[len("journal:") :]))
+    for attempt in range(5):
+        try:
+            with _creation_lock(url):
+                return optuna.storages.RDBStorage(url)
+        except Exception:  # two servers' clients creating the tables at once: the loser retries
+            if attempt == 4:
+                raise
+            time.sleep(0.5 * (attempt + 1))
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def study_identity(
+    controller: str,
+    fixed: Mapping[str, Any],
+    budget: float | None,
+    episodes: int,
+    batches: int,
+    seconds: float,
+) -> dict[str, Any]:
+    """What a study is, stored on creation and checked on every resume (plain JSON values)."""
+    _cls, space = controller_space(controller)
+    return json.loads(
+        json.dumps(
+            {
+                "controller": controller,
+                "fixed_options": dict(sorted(fixed.items())),
+                "space": [
+                    {
+                        "name": d.name,
+                        "low": d.low,
+                        "high": d.high,
+                        "log": d.log,
+                        "integer": d.integer,
+                        "argument": d.argument,
+                        "index": d.index,
+                    }
+                    for d in space
+                ],
+                "budget_episode_seconds": budget,
+                "episodes_per_trial": episodes,
+                "batches": batches,
+                "episode_seconds": seconds,
+                "tuning_seed": TUNING_SEED,
+                "objective_weights": list(WEIGHTS),
+            },
+            default=list,
+        )
+    )
+
+
+def check_options(controller: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """The options fixed for every trial: refused where the search space sets them.
+
+    Raises:
+        ValueError: for an option the search space tunes, or one the controller does not take.
+    """
+    cls, space = controller_space(controller)
+    tuned = sorted({d.argument for d in space} & set(options))
+    if tuned:
+        raise ValueError(
+            f"{controller}:{','.join(tuned)} would be overridden by the search space, which tunes "
+            f"{sorted({d.argument for d in space})}; fix only other options"
+        )
+    try:
+        cls(**options)
+    except TypeError as err:
+        raise ValueError(f"bad option for {controller}: {err}") from None
+    return dict(options)
+
+
+def _differences(stored: Mapping[str, Any], wanted: Mapping[str, Any]) -> list[str]:
+    keys = sorted(set(stored) | set(wanted))
+    return [
+        f"{k}: study has {stored.get(k)!r}, this run {wanted.get(k)!r}"
+        for k in keys
+        if stored.get(k) != wanted.get(k)
+    ]
+
+
+def _fail_dead_trials(study: Any) -> int:
+    """Mark ``FAIL`` the trials left RUNNING by processes of this host that are gone."""
+    import optuna
+
+    host, failed = socket.gethostname(), 0
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        pid = t.user_attrs.get("pid")
+        if t.user_attrs.get("host") != host or not isinstance(pid, int):
+            continue
+        try:
+            os.kill(pid, 0)
+            continue
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue
+        study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+        failed += 1
+    return failed
+
+
+def open_study(storage: str, study_name: str, identity: Mapping[str, Any], seed: int = 0) -> Any:
+    """Create a study with its identity, or resume one that has the same identity.
+
+    Raises:
+        ValueError: when the study exists with another identity (naming every difference), or
+            exists without one (made by something else).
+    """
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    store = make_storage(storage)
+    names = {s.study_name for s in optuna.study.get_all_study_summaries(store)}
+    if study_name in names:
+        study = optuna.load_study(study_name=study_name, storage=store)
+        stored = study.user_attrs.get("identity")
+        if stored is None:
+            raise ValueError(
+                f"study {study_name!r} in {storage} was not made by this tuner (it has no identity); "
+                "give another --study"
+            )
+        differences = _differences(stored, identity)
+        if differences:
+            raise ValueError(
+                f"study {study_name!r} in {storage} is another study; resuming it with this run "
+                f"would mix them: {'; '.join(differences)}. Give another --study, or the same "
+                "settings"
+            )
+        _fail_dead_trials(study)
+    else:
+        study = optuna.create_study(
+            study_name=study_name, storage=store, direction="minimize", load_if_exists=True
+        )
+        if "identity" not in study.user_attrs:
+            study.set_user_attr("identity", dict(identity))
+        elif _differences(study.user_attrs["identity"], identity):  # created at the same time
+            raise ValueError(
+                f"study {study_name!r} was just created by another run with other settings"
+            )
+    study.sampler = optuna.samplers.TPESampler(seed=seed + len(study.trials))
+    study.pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
+    return study
+
+
+def run_design(
+    controller: str,
+    kwargs: Mapping[str, Any],
+    episodes: int = EPISODES_PER_TRIAL,
+    seconds: float = 20.0,
+    executor: Executor | None = None,
+) -> list[dict[str, Any]]:
+    """The metrics of one design (constructor arguments) on the first ``episodes`` tuning episodes.
+
+    What a study's trial measures, for a design given whole: the default design (``{}``) or a
+    configuration an export would replace.
+    """
+    executor = executor or SerialExecutor()
+    edges = np.linspace(0, episodes, max(1, getattr(executor, "workers", 1)) + 1).round()
+    tasks = [
+        (controller, dict(kwargs), {}, int(a), int(b - a), seconds)
+        for a, b in itertools.pairwise(edges.astype(int))
+        if b > a
+    ]
+    return [m for batch in executor.map(_evaluate, tasks) for m in batch]
 
 
 def _spent(study: Any) -> float:
@@ -185,6 +398,7 @@ def tune(
     parallel: int = 1,
     progress: Callable[[Any], None] | None = None,
     command: str = "",
+    options: Mapping[str, Any] | None = None,
 ) -> Any:
     """Run (or resume) a study of one controller.
 
@@ -203,29 +417,23 @@ def tune(
         progress: called with each finished trial.
         command: the command line, recorded in the study's user attribute ``commands`` (one entry
             per run that adds trials).
+        options: constructor arguments fixed for every trial (not ones the space tunes).
 
     Returns:
         The Optuna study.
+
+    Raises:
+        ValueError: for options the space tunes, or a study that exists with another identity
+            (see the module docstring), before any trial.
     """
     import optuna
 
     _cls, space = controller_space(controller)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(
-        study_name=study_name,
-        storage=make_storage(storage),
-        direction="minimize",
-        sampler=optuna.samplers.TPESampler(seed=seed),
-        pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0),
-        load_if_exists=True,
-    )
+    fixed = check_options(controller, options or {})
+    identity = study_identity(controller, fixed, budget, episodes, batches, seconds)
     # A resumed study must not replay the random start-up proposals of its first run: the sampler's
     # seed moves on with the trials already in the study (a fresh study with a seed repeats itself).
-    study.sampler = optuna.samplers.TPESampler(seed=seed + len(study.trials))
-    study.set_user_attr("controller", controller)
-    study.set_user_attr("episodes_per_trial", episodes)
-    study.set_user_attr("episode_seconds", seconds)
-    study.set_user_attr("tuning_seed", TUNING_SEED)
+    study = open_study(storage, study_name, identity, seed=seed)
     if command and trials > 0:
         study.set_user_attr("commands", [*study.user_attrs.get("commands", []), command])
     executor = executor or SerialExecutor()
@@ -241,22 +449,33 @@ def tune(
     asked = 0
     while asked < trials and (budget is None or _spent(study) < budget):
         group = [study.ask(distributions) for _ in range(min(parallel, trials - asked))]
+        for trial in group:
+            trial.set_user_attr("host", socket.gethostname())
+            trial.set_user_attr("pid", os.getpid())
         asked += len(group)
         seen: dict[int, list[dict[str, Any]]] = {t.number: [] for t in group}
         alive = list(group)
-        for step, (a, b) in enumerate(itertools.pairwise(edges)):
-            tasks = [(controller, dict(t.params), int(a), int(b - a), seconds) for t in alive]
-            for t, metrics in zip(alive, executor.map(_evaluate, tasks), strict=True):
-                seen[t.number] += metrics
-                t.set_user_attr("episode_seconds", len(seen[t.number]) * seconds)
-                t.report(objective(seen[t.number]), step)
-            survivors = []
+        try:
+            for step, (a, b) in enumerate(itertools.pairwise(edges)):
+                tasks = [
+                    (controller, fixed, dict(t.params), int(a), int(b - a), seconds) for t in alive
+                ]
+                for t, metrics in zip(alive, executor.map(_evaluate, tasks), strict=True):
+                    seen[t.number] += metrics
+                    t.set_user_attr("episode_seconds", len(seen[t.number]) * seconds)
+                    t.report(objective(seen[t.number]), step)
+                survivors = []
+                for t in alive:
+                    if step < batches - 1 and t.should_prune():
+                        study.tell(t, state=optuna.trial.TrialState.PRUNED)
+                    else:
+                        survivors.append(t)
+                alive = survivors
+        except BaseException:  # interrupted or failed: the unfinished trials are not left RUNNING
             for t in alive:
-                if step < batches - 1 and t.should_prune():
-                    study.tell(t, state=optuna.trial.TrialState.PRUNED)
-                else:
-                    survivors.append(t)
-            alive = survivors
+                with contextlib.suppress(Exception):
+                    study.tell(t, state=optuna.trial.TrialState.FAIL)
+            raise
         for t in alive:
             value = objective(seen[t.number])
             study.tell(t, value if math.isfinite(value) else float("inf"))
