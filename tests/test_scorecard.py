@@ -146,5 +146,3 @@ def test_write_csv_gives_equal_bytes_for_equal_numbers(tmp_path):
     write_csv([dict(r) for r in rows], tmp_path / "y.csv", ("a", "b"))
     data = (tmp_path / "x.csv").read_bytes()
     assert data == (tmp_path / "y.csv").read_bytes() == b"a,b\n0.333333,\ninf,\n"
-
-
