@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ballbeam_gym.controllers.base import check_dt
+from ballbeam_gym.policy import check_dt
 
 from .policy import LearnedPolicy, PolicyFileError
 

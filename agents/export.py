@@ -1,7 +1,7 @@
 """Export the deterministic actor of a Stable-Baselines3 model to a :class:`LearnedPolicy`.
 
 Supported: SAC and TD3 (an MLP squashed by tanh) and PPO (an MLP whose Gaussian mean is clipped to
-the action box), each with a plain ``MlpPolicy`` on the features of :mod:`ballbeam_gym.agents.features`. The
+the action box), each with a plain ``MlpPolicy`` on the features of :mod:`ballbeam_gym.features`. The
 tests compare the exported policy with the model's own ``predict(deterministic=True)``.
 """
 

@@ -4,7 +4,7 @@ A shipped agent is two small files: ``<name>.npz`` with the actor network's weig
 ``allow_pickle=False``, so loading runs no code) and ``<name>.json`` with what the weights mean
 (layers, output squashing, control period, supply) and how they were made (command, training time,
 evaluation). :class:`LearnedPolicy` runs the network in NumPy on the features of
-:mod:`ballbeam_gym.agents.features` and returns volts, so neither torch nor Stable-Baselines3 is needed to use a
+:mod:`ballbeam_gym.features` and returns volts, so neither torch nor Stable-Baselines3 is needed to use a
 shipped agent.
 
 An agent trained at a control period coarser than the env's holds its action (zero-order hold) for
@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from ballbeam_gym.controllers.base import Policy, check_dt
 
-from .features import features, volts
+from ballbeam_gym.features import features, volts
+from ballbeam_gym.policy import Policy, check_dt
 
 __all__ = [
     "ACTIVATIONS",

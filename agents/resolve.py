@@ -45,10 +45,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from ballbeam_gym.controllers.base import check_dt, episode_starts
+
+from ballbeam_gym.policy import HoldPolicy, check_dt
 
 __all__ = [
-    "HoldPolicy",
     "ParsedSpec",
     "PolicySpecError",
     "ResolvedPolicy",
@@ -62,7 +62,7 @@ _OPTION = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)=(.*)$")
 _MODULE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 _PROBE_OBS = np.array([0.3, 0.0, 0.0, 0.0, 0.2], dtype=np.float32)
 #: Observation layouts of a model: ``RAW``, the env's own observations with volts as actions (a
-#: model trained on ``BallBeam-v0`` itself); ``FEATURES``, the features of :mod:`ballbeam_gym.agents.features`
+#: model trained on ``BallBeam-v0`` itself); ``FEATURES``, the features of :mod:`ballbeam_gym.features`
 #: with actions in [-1, 1] (a model trained through ``FeatureVecEnv`` or ``FeatureWrapper``). A
 #: zip's action space tells them apart: [-1, 1] means ``FEATURES``.
 RAW = "raw"
@@ -136,64 +136,13 @@ def parse_spec(text: str) -> ParsedSpec:
 
 
 # --- the policies the resolver builds --------------------------------------------------------------
-class HoldPolicy:
-    """Zero-order hold: the inner policy decides every ``hold`` calls, its action held in between.
-
-    Per row, the position in the hold and the held action travel in the state, beside the inner
-    policy's own state: ``state = (hold_rows, inner_state)`` with ``hold_rows`` of shape ``(n, 2)``
-    (calls left, held volts). Rows whose ``episode_start`` is True start a new hold. When several
-    rows are due at once the inner policy is called on the whole batch (its state advances for
-    every row), which is exact for stateless policies and for rows that start together.
-
-    Args:
-        inner: anything with ``predict``.
-        hold: calls per decision, >= 1.
-    """
-
-    def __init__(self, inner: Any, hold: int) -> None:
-        if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or hold < 1:
-            raise ValueError(f"hold must be an integer >= 1, got {hold!r}")
-        self.inner = inner
-        self.hold = int(hold)
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        """See Stable-Baselines3's ``predict``; the action has the inner policy's shape."""
-        obs = np.asarray(observation)
-        single = obs.ndim == 1
-        n = 1 if single else obs.shape[0]
-        rows, inner_state = (None, None) if state is None else state
-        if rows is None:
-            rows = np.zeros((n, 2))
-        rows = np.array(rows, dtype=np.float64)
-        starts = np.zeros(n, dtype=bool)
-        if episode_start is not None:
-            starts = episode_starts(episode_start, n)
-        due = starts | (rows[:, 0] <= 0.0)
-        if due.any():
-            action, inner_state = self.inner.predict(
-                observation, state=inner_state, episode_start=episode_start, deterministic=True
-            )
-            u = np.asarray(action, dtype=np.float64).reshape(n)
-            rows[due, 1] = u[due]
-            rows[due, 0] = self.hold
-        rows[:, 0] -= 1.0
-        out = rows[:, 1].astype(np.float32)
-        return (out.reshape(1) if single else out.reshape(n, 1)), (rows, inner_state)
-
-
 class SB3Policy:
     """A Stable-Baselines3 model (or policy) fed ``BallBeam-v0`` observations, returning volts.
 
     Args:
         model: anything with SB3's ``predict``.
         layout: ``"raw"`` (the model saw the env's observations) or ``"features"`` (it saw
-            :func:`ballbeam_gym.agents.features.features`).
+            :func:`ballbeam_gym.features.features`).
         u_max: the supply (V).
         normalize: an SB3 ``VecNormalize`` whose observation statistics the model was trained
             with, or None.
@@ -227,7 +176,7 @@ class SB3Policy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
         """Volts for raw observations, deterministic."""
-        from .features import features, volts
+        from ballbeam_gym.features import features, volts
 
         obs = np.asarray(observation, dtype=np.float32)
         if self.layout == FEATURES:
@@ -425,9 +374,8 @@ TRAINING_ATTRIBUTE = "ballbeam_training"
 def _known_layouts() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The observation spaces a model may have been trained on, by layout."""
     from ballbeam_gym.env import observation_bounds
+    from ballbeam_gym.features import feature_bounds
     from ballbeam_gym.params import BallBeamParams
-
-    from .features import feature_bounds
 
     low, high = observation_bounds(BallBeamParams())
     return {RAW: (low, high), FEATURES: feature_bounds(low, high)}
@@ -452,7 +400,7 @@ def _sb3_zip(
 
     What the model was trained on decides how it is fed, never a guess: the layout is the one
     whose observation space the zip records (``raw``: BallBeam-v0's own; ``features``: the
-    :class:`~ballbeam_gym.agents.features.FeatureWrapper`'s), or what this project's trainer
+    :class:`~ballbeam_gym.features.FeatureWrapper`'s), or what this project's trainer
     recorded, or what an RL Zoo run folder around the zip records, or the ``obs`` option; its
     action box is mapped linearly onto the supply (a model trained through Gymnasium's
     ``RescaleAction(-1, 1)`` acts in [-1, 1]). The control period comes from the trainer's record,
@@ -643,11 +591,11 @@ def _zoo_defaults(spec: ParsedSpec, folder: Path) -> tuple[dict[str, Any], dict[
     defaults: dict[str, Any] = {"frame_skip": frame_skip}
     wrapper = config.get("env_wrapper")
     if wrapper:
-        if str(wrapper) != "ballbeam_gym.agents.features.FeatureWrapper":
+        if str(wrapper) != "ballbeam_gym.features.FeatureWrapper":
             raise _fail(
                 spec,
                 f"the run wraps its env in {wrapper!r}; only "
-                "ballbeam_gym.agents.features.FeatureWrapper is supported",
+                "ballbeam_gym.features.FeatureWrapper is supported",
             )
         defaults["obs"] = FEATURES
     else:

@@ -6,7 +6,7 @@ for 20 ms. The agents of this module were trained on the 1 ms env under the rig 
 ``predict`` state rows (:attr:`RigInterface.state_fields`), so one policy object serves any number
 of envs and a batch equals its rows one by one:
 
-* **what the network sees** (:attr:`RigSpec.observation`): the features (:func:`ballbeam_gym.agents.features.features`)
+* **what the network sees** (:attr:`RigSpec.observation`): the features (:func:`ballbeam_gym.features.features`)
   of the last measurement, as the format-1 agents, or of the mean of the measurements since the
   previous decision (``"mean"``: the 20 samples of a hold averaged, a decimation filter against the
   rig's position noise), or both; then the features of the ``history`` previous decisions' windows;
@@ -50,9 +50,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 from ballbeam_gym.controllers import CONTROLLERS
-from ballbeam_gym.controllers.base import Controller, Policy, check_dt
+from ballbeam_gym.controllers.base import Controller
 
-from .features import FEATURE_SCALE, FEATURE_SHIFT, features
+from ballbeam_gym.features import FEATURE_SCALE, FEATURE_SHIFT, features
+from ballbeam_gym.policy import Policy, check_dt
+
 from .policy import (
     ACTIVATIONS,
     LearnedPolicy,
@@ -201,14 +203,12 @@ class RigSpec:
 
         Raises:
             ValueError: for unknown keys, bad values, or a feature scaling other than this
-                version's :mod:`ballbeam_gym.agents.features`.
+                version's :mod:`ballbeam_gym.features`.
         """
         data = dict(data)
         for key, fixed in (("feature_shift", FEATURE_SHIFT), ("feature_scale", FEATURE_SCALE)):
             if key in data and not np.allclose(data.pop(key), fixed, rtol=0.0, atol=0.0):
-                raise ValueError(
-                    f"{key} differs from ballbeam_gym.agents.features' {fixed.tolist()}"
-                )
+                raise ValueError(f"{key} differs from ballbeam_gym.features' {fixed.tolist()}")
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - names
         if unknown:

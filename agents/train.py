@@ -5,8 +5,8 @@
 Hyperparameters come from ``agents/hyperparams/<algo>.yml`` or ``--hyperparams``: RL Zoo's files,
 which ``python -m rl_zoo3.train`` reads unchanged (see :func:`load_hyperparams` for the keys).
 Training runs ``n_envs`` envs at once on :class:`~ballbeam_gym.sb3.SB3VecEnv` (the batched vector
-env) with the features and action scale of :mod:`ballbeam_gym.agents.features` (what the files' ``env_wrapper``,
-:class:`~ballbeam_gym.agents.features.FeatureWrapper`, does for RL Zoo), randomised starts, setpoints, balls and
+env) with the features and action scale of :mod:`ballbeam_gym.features` (what the files' ``env_wrapper``,
+:class:`~ballbeam_gym.features.FeatureWrapper`, does for RL Zoo), randomised starts, setpoints, balls and
 disturbance pulses (the ``env_kwargs`` of the file). An ``EvalCallback`` scores the deterministic
 policy every :data:`EVAL_FREQ` env steps (``--eval-freq``) on the paper's cases 1-4 and four other
 episodes (:data:`EVAL_EPISODES`) and keeps the best model. The run directory gets the
@@ -34,11 +34,11 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
 from ballbeam_gym.disturbances import CASE4_DISTURBANCE
+from ballbeam_gym.features import features, volts
 from ballbeam_gym.integrator import DT_INTERNAL
 from ballbeam_gym.sb3 import SB3VecEnv
 
 from .export import export_sb3
-from .features import features, volts
 
 __all__ = ["ALGORITHMS", "EVAL_FREQ", "FeatureVecEnv", "load_hyperparams", "main", "train"]
 
@@ -60,11 +60,11 @@ _ZOO_ONLY_KEYS = (
     "normalize", "frame_stack", "vec_env_wrapper", "callback", "monitor_kwargs",
 )  # fmt: skip
 #: The env wrapper of the shipped files; this trainer applies its batched twin, FeatureVecEnv.
-_FEATURE_WRAPPER = "ballbeam_gym.agents.features.FeatureWrapper"
+_FEATURE_WRAPPER = "ballbeam_gym.features.FeatureWrapper"
 
 
 class FeatureVecEnv(VecEnvWrapper):
-    """Observations to features, normalised actions in [-1, 1] to volts (:mod:`ballbeam_gym.agents.features`).
+    """Observations to features, normalised actions in [-1, 1] to volts (:mod:`ballbeam_gym.features`).
 
     Args:
         venv: a VecEnv of ``BallBeam-v0``.
@@ -101,8 +101,8 @@ def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any
     The file is one of RL Zoo's: a block per env id whose keys are RL Zoo's (``n_timesteps``,
     ``policy``, ``n_envs``, ``env_kwargs``, ``policy_kwargs``, ``noise_type``/``noise_std``,
     ``env_wrapper``) or the algorithm's constructor arguments. This trainer always trains on the
-    features of :mod:`ballbeam_gym.agents.features`, so ``env_wrapper`` may only name
-    :class:`~ballbeam_gym.agents.features.FeatureWrapper`; RL Zoo's ``normalize``, ``frame_stack``,
+    features of :mod:`ballbeam_gym.features`, so ``env_wrapper`` may only name
+    :class:`~ballbeam_gym.features.FeatureWrapper`; RL Zoo's ``normalize``, ``frame_stack``,
     ``vec_env_wrapper``, ``callback`` and ``monitor_kwargs`` are RL Zoo's alone.
 
     Args:

@@ -1,6 +1,6 @@
 """Classical controllers of the ball-and-beam as Stable-Baselines3-style policies."""
 
-from .base import Controller, Policy
+from .base import Controller
 from .dsc import DSC, InfeasibleArcsineError
 from .lqr import LQR
 from .nmpc import NMPC
@@ -16,7 +16,6 @@ __all__ = [
     "TSFADSC",
     "Controller",
     "InfeasibleArcsineError",
-    "Policy",
 ]
 
 #: The classical controllers by their command-line names (``nmpc`` needs the ``mpc`` extra).

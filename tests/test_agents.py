@@ -6,7 +6,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
-from ballbeam_gym.agents.features import features
 from ballbeam_gym.agents.policy import LearnedPolicy, PolicyFileError
 from ballbeam_gym.agents.quality import bar_holds
 from ballbeam_gym.agents.train import ALGORITHMS, HYPERPARAMS_DIR, train
@@ -14,6 +13,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from ballbeam_gym.features import features
 from ballbeam_gym.lab.rollout import rollout
 
 BEST = "sac"  # the best shipped policy (see the README's table)

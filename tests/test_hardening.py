@@ -14,14 +14,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
-from ballbeam_gym.agents.features import FeatureWrapper
 from ballbeam_gym.agents.policy import LearnedPolicy, PolicyFileError
 from ballbeam_gym.agents.train import HYPERPARAMS_DIR, load_hyperparams
 from ballbeam_gym.controllers import DSC, LQR, SMC, TSFADSC
-from ballbeam_gym.controllers.base import Policy, observation_limits
 from numpy.testing import assert_array_equal
 
 from ballbeam_gym import BallBeamEnv, BallBeamParams
+from ballbeam_gym.features import FeatureWrapper
+from ballbeam_gym.policy import Policy, observation_limits
 from ballbeam_gym.scenarios import X2_MAX, X4_MAX
 from ballbeam_gym.vector_env import BallBeamVectorEnv
 

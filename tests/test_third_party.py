@@ -16,7 +16,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
-from ballbeam_gym.agents.features import FeatureWrapper, features, volts
 from ballbeam_gym.agents.train import ALGORITHMS, HYPERPARAMS_DIR
 from gymnasium.utils.env_checker import check_env
 from gymnasium.wrappers import RecordVideo, TimeAwareObservation
@@ -24,6 +23,7 @@ from gymnasium.wrappers import RecordVideo, TimeAwareObservation
 import ballbeam_gym  # noqa: F401
 from ballbeam_gym import BallBeamParams
 from ballbeam_gym.dynamics import equilibrium_voltage
+from ballbeam_gym.features import FeatureWrapper, features, volts
 from ballbeam_gym.vector_env import INFO_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -57,7 +57,7 @@ def test_every_key_of_the_shipped_files_is_one_rl_zoo_understands(algo):
     algo_params = set(inspect.signature(ALGORITHMS[algo].__init__).parameters)
     unknown = set(block) - ZOO_KEYS - algo_params
     assert not unknown, f"{algo}.yml: RL Zoo would pass {sorted(unknown)} to {algo.upper()}"
-    assert block["env_wrapper"] == "ballbeam_gym.agents.features.FeatureWrapper"
+    assert block["env_wrapper"] == "ballbeam_gym.features.FeatureWrapper"
     assert block["env_kwargs"]["frame_skip"] == 20
 
 

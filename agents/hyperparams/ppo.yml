@@ -20,7 +20,7 @@ BallBeam-v0:
   vf_coef: 0.5
   max_grad_norm: 0.5
   use_sde: false
-  env_wrapper: ballbeam_gym.agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
+  env_wrapper: ballbeam_gym.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
   policy_kwargs:
     net_arch: [128, 128]
     log_std_init: -1.0

@@ -19,7 +19,7 @@ BallBeam-v0:
   train_freq: 1
   gradient_steps: 4        # per vector step of 8 transitions: one update per two samples
   ent_coef: auto
-  env_wrapper: ballbeam_gym.agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
+  env_wrapper: ballbeam_gym.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
   policy_kwargs:
     net_arch: [128, 128]
   env_kwargs:

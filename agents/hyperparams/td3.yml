@@ -22,7 +22,7 @@ BallBeam-v0:
   target_noise_clip: 0.3
   noise_type: normal      # exploration noise on the normalised action, as in the RL Zoo
   noise_std: 0.1
-  env_wrapper: ballbeam_gym.agents.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
+  env_wrapper: ballbeam_gym.features.FeatureWrapper   # observations -> features, actions in [-1, 1] -> volts
   policy_kwargs:
     net_arch: [128, 128]
   env_kwargs:
