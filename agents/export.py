@@ -1,8 +1,9 @@
-"""Export the deterministic actor of a Stable-Baselines3 model to a :class:`LearnedPolicy`.
+"""Export the deterministic actor of a Stable-Baselines3 model to a NumPy :class:`AgentPolicy`.
 
-Supported: SAC and TD3 (an MLP squashed by tanh) and PPO (an MLP whose Gaussian mean is clipped to
-the action box), each with a plain ``MlpPolicy`` on the features of :mod:`ballbeam_gym.features`. The
-tests compare the exported policy with the model's own ``predict(deterministic=True)``.
+Supported: SAC and TQC (an MLP squashed by tanh, with gSDE's clip of the mean before it), TD3 (an
+MLP ending in tanh) and PPO (an MLP whose Gaussian mean is clipped to the action box), each with a
+plain ``MlpPolicy``. The tests compare the exported policy with the model's own
+``predict(deterministic=True)`` through the training env.
 """
 
 from __future__ import annotations
@@ -11,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from .policy import LearnedPolicy
+from .policy import AgentPolicy, AgentSpec
 
-__all__ = ["actor_layers", "export_sb3"]
+__all__ = ["actor_layers", "export"]
 
 
 def actor_layers(
@@ -57,48 +58,38 @@ def actor_layers(
     return weights, activations, clip
 
 
-def export_sb3(
-    model: Any, agent_dt: float, u_max: float, metadata: dict[str, Any] | None = None
-) -> LearnedPolicy:
-    """The deterministic actor of ``model`` as a NumPy policy.
+def export(model: Any, spec: AgentSpec, metadata: dict[str, Any] | None = None) -> AgentPolicy:
+    """The deterministic actor of a SAC, TQC, TD3 or PPO model as a NumPy :class:`AgentPolicy`.
 
     Args:
-        model: a trained SB3 ``SAC``, ``TD3`` or ``PPO`` with an ``MlpPolicy`` and a [-1, 1]
-            action box.
-        agent_dt: the control period it was trained at (s).
-        u_max: the supply it was trained with (V).
+        model: the trained model (actions in [-1, 1], inputs the spec's).
+        spec: what the agent sees and how its action becomes volts (the training env's).
         metadata: provenance to store with it.
-
-    Returns:
-        The policy.
 
     Raises:
         ValueError: for another algorithm or network.
     """
+    from torch import nn
+
     name = type(model).__name__
     policy = model.policy
-    if name == "SAC":
+    squash = "tanh"
+    if name in ("SAC", "TQC"):
         weights, acts, clip = actor_layers([policy.actor.latent_pi, policy.actor.mu])
-        if clip is not None:
-            raise ValueError(
-                "cannot export SAC with gSDE (its clip) to format 1; see ballbeam_gym.agents.rig_train"
-            )
-        output = "tanh"
     elif name == "TD3":
-        from torch import nn
-
         modules = list(policy.actor.mu)
         if not isinstance(modules[-1], nn.Tanh):
             raise ValueError("expected TD3's actor to end in a tanh squashing layer")
-        weights, acts, _ = actor_layers(modules[:-1])
-        output = "tanh"
+        weights, acts, clip = actor_layers(modules[:-1])
     elif name == "PPO":
-        weights, acts, _ = actor_layers([policy.mlp_extractor.policy_net, policy.action_net])
-        output = "clip"
+        weights, acts, clip = actor_layers([policy.mlp_extractor.policy_net, policy.action_net])
+        squash = "clip"
     else:
-        raise ValueError(f"cannot export {name}; supported algorithms are SAC, TD3 and PPO")
+        raise ValueError(f"cannot export {name}; supported algorithms are SAC, TQC, TD3 and PPO")
     if len(acts) > 1:
         raise ValueError(f"mixed hidden activations {sorted(acts)} are not supported")
-    activation = acts.pop() if acts else "identity"
     meta = {"algo": name.lower(), **(metadata or {})}
-    return LearnedPolicy(weights, activation, output, agent_dt=agent_dt, u_max=u_max, metadata=meta)
+    return AgentPolicy(
+        weights, acts.pop() if acts else "identity", spec, pre_squash_clip=clip, metadata=meta,
+        squash=squash,
+    )  # fmt: skip

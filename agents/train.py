@@ -1,267 +1,362 @@
-"""Train a Stable-Baselines3 agent on ``BallBeam-v0`` and export it as a shippable policy.
+"""Train an agent family (one config, one or more seeds) and export each seed as a NumPy policy.
 
-    python -m ballbeam_gym.agents.train --algo sac --timesteps 200000 --seed 0 --out runs/sac
+    python -m ballbeam_gym.agents.train --config sac-rig --seeds 0-4 --out runs/sac-rig
+    python -m ballbeam_gym.agents.train --config sac --seeds 0 --timesteps 20000 --out runs/quick
+    python -m ballbeam_gym.agents.train --config sac-rig --seeds 0-4 --executor ray --address auto
 
-Hyperparameters come from ``agents/hyperparams/<algo>.yml`` or ``--hyperparams``: RL Zoo's files,
-which ``python -m rl_zoo3.train`` reads unchanged (see :func:`load_hyperparams` for the keys).
-Training runs ``n_envs`` envs at once on :class:`~ballbeam_gym.sb3.SB3VecEnv` (the batched vector
-env) with the features and action scale of :mod:`ballbeam_gym.features` (what the files' ``env_wrapper``,
-:class:`~ballbeam_gym.features.FeatureWrapper`, does for RL Zoo), randomised starts, setpoints, balls and
-disturbance pulses (the ``env_kwargs`` of the file). An ``EvalCallback`` scores the deterministic
-policy every :data:`EVAL_FREQ` env steps (``--eval-freq``) on the paper's cases 1-4 and four other
-episodes (:data:`EVAL_EPISODES`) and keeps the best model. The run directory gets the
-SB3 model (``final_model.zip``, ``best_model.zip``), the evaluation log, optional TensorBoard logs,
-and the exported best policy (``policy.npz`` / ``policy.json``) that :func:`ballbeam_gym.agents.load` reads;
-``--ship NAME`` also copies it into the package as the shipped agent ``NAME``.
+A config is one of this project's YAML files ``agents/configs/<name>.yml`` (or a path):
+
+| Key | What |
+|-----|------|
+| ``algo`` | ``ppo``, ``sac``, ``td3`` or ``tqc`` (sb3_contrib) |
+| ``n_timesteps``, ``n_envs``, ``eval_freq`` | decisions in all, envs in parallel, decisions between evaluations |
+| ``quality`` | the bar ``--ship`` applies (:mod:`ballbeam_gym.agents.quality`: ``plain`` or ``rig``) |
+| ``agent`` | the :class:`~ballbeam_gym.agents.policy.AgentSpec`: observation, history, action map, residual |
+| ``objective`` | :class:`~ballbeam_gym.agents.envs.DecisionVecEnv`'s ``rate_l1``, ``rate_l2``, ``output_l2`` |
+| ``rig`` | :class:`~ballbeam_gym.wrappers.RigVectorWrapper`'s arguments (``noise``, ``delay_steps``); null: the plant |
+| ``env_kwargs`` | the 1 ms :class:`~ballbeam_gym.vector_env.BallBeamVectorEnv`'s (``frame_skip`` is 1) |
+| ``policy_kwargs``, ``algo_kwargs`` | the algorithm's (``use_sde`` for gSDE, ``gradient_steps``, ...) |
+| ``action_noise`` | ``null``, ``{type: normal, std}`` or ``{type: ornstein-uhlenbeck, std, theta}`` |
+| ``zero_init_output`` | start the actor's last layer at zero: a residual starts as its base policy |
+
+Training runs :class:`~ballbeam_gym.agents.envs.DecisionVecEnv` over ``SB3VecEnv.make(n_envs,
+rig=..., frame_skip=1, **env_kwargs)``: the agent decides every 20 ms and its output is held over
+the 1 ms plant (under the rig model when the config has one). An ``EvalCallback`` scores the
+deterministic policy every ``eval_freq`` decisions on :data:`VALIDATION_EPISODES` (seeded, under
+the config's rig; not the holdout suite's episodes nor its seeds) and keeps the best model.
+
+**Outputs.** ``--out`` (default: a new folder ``runs/<config>-<date>-<time>``; a folder that
+holds an earlier run is refused unless ``--overwrite``, which deletes that run's files first, see
+:mod:`ballbeam_gym.lab.outputs`) gets one folder per seed, ``<seed>/``: the SB3 models
+(``final_model.zip``, ``best_model.zip``), the evaluation log (``evaluations.npz``) and the export
+``policy.npz`` / ``policy.json`` of the best model of this very run, with its provenance (command,
+config, seed, decisions, env-seconds of training and evaluation, wall and CPU time). The seeds run
+as tasks on an executor (the local process pool by default, Ray across machines), each seed's
+outputs the same as the seed trained alone.
+
+**Shipping.** ``--ship FAMILY`` installs each seed's export as ``agents/shipped/FAMILY/<seed>``.
+Every seed must hold its config's quality bar and be at least as good as the seed it replaces on
+the same check (:meth:`~ballbeam_gym.agents.quality.Quality.at_least`), and must have been
+evaluated at least once during training; otherwise nothing is shipped (``--force`` ships a
+seed that fails the bar or the comparison, never one that was not evaluated). The shipped folder
+is checked for writability before training starts.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
+import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from gymnasium import spaces
-from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.callbacks import EvalCallback
-from stable_baselines3.common.noise import NormalActionNoise
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
 from ballbeam_gym.disturbances import CASE4_DISTURBANCE
-from ballbeam_gym.features import features, volts
-from ballbeam_gym.integrator import DT_INTERNAL
-from ballbeam_gym.sb3 import SB3VecEnv
+from ballbeam_gym.params import BallBeamParams
 
-from .export import export_sb3
+from .families import SHIPPED_DIR
+from .policy import AgentInterface, AgentPolicy, AgentSpec
 
-__all__ = ["ALGORITHMS", "EVAL_FREQ", "FeatureVecEnv", "load_hyperparams", "main", "train"]
+__all__ = [
+    "ALGORITHMS",
+    "CONFIG_DIR",
+    "MAX_SEEDS",
+    "VALIDATION_EPISODES",
+    "load_config",
+    "main",
+    "make_envs",
+    "parse_seeds",
+    "ship",
+    "train",
+    "train_seed",
+]
 
-ALGORITHMS = {"sac": SAC, "td3": TD3, "ppo": PPO}
-HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
-SHIPPED_DIR = Path(__file__).parent / "shipped"
-ENV_ID = "BallBeam-v0"
-#: Env steps between two evaluations of the best-model selection, per algorithm (``--eval-freq``
-#: overrides). A setting of this trainer, not a hyperparameter, so not in RL Zoo's files: RL Zoo
-#: has its own ``--eval-freq``. The shipped agents were trained with these.
-EVAL_FREQ = {"sac": 25_000, "td3": 25_000, "ppo": 100_000}
-#: The RL Zoo keys this trainer reads itself; every other key of a file goes to the algorithm.
-_ZOO_KEYS = (
-    "n_timesteps", "policy", "n_envs", "env_kwargs", "policy_kwargs", "noise_type", "noise_std",
-    "env_wrapper",
+CONFIG_DIR = Path(__file__).parent / "configs"
+#: The algorithms a config may name.
+ALGORITHMS = ("ppo", "sac", "td3", "tqc")
+#: The most seeds one run trains.
+MAX_SEEDS = 100
+_KEYS = (
+    "algo", "n_timesteps", "n_envs", "eval_freq", "quality", "agent", "objective", "rig",
+    "env_kwargs", "policy_kwargs", "algo_kwargs", "action_noise", "zero_init_output",
 )  # fmt: skip
-#: RL Zoo keys that this trainer does not implement (RL Zoo itself does).
-_ZOO_ONLY_KEYS = (
-    "normalize", "frame_stack", "vec_env_wrapper", "callback", "monitor_kwargs",
-)  # fmt: skip
-#: The env wrapper of the shipped files; this trainer applies its batched twin, FeatureVecEnv.
-_FEATURE_WRAPPER = "ballbeam_gym.features.FeatureWrapper"
+_REQUIRED = ("algo", "n_timesteps", "n_envs", "agent", "quality")
+#: What a seed's folder holds.
+SEED_OUTPUTS = ("final_model.zip", "best_model.zip", "evaluations.npz", "policy.npz", "policy.json")
+#: Provenance fields that hold wall-clock values (the only ones two runs of a seed may differ in).
+TIMING_FIELDS = ("train_seconds", "train_cpu_seconds", "load_average_1min", "cpu_count")
 
 
-class FeatureVecEnv(VecEnvWrapper):
-    """Observations to features, normalised actions in [-1, 1] to volts (:mod:`ballbeam_gym.features`).
+def _algorithm(name: str) -> Any:
+    if name == "tqc":
+        from sb3_contrib import TQC
 
-    Args:
-        venv: a VecEnv of ``BallBeam-v0``.
-    """
+        return TQC
+    import stable_baselines3
 
-    def __init__(self, venv: VecEnv) -> None:
-        self.u_max = float(venv.action_space.high[0])
-        super().__init__(
-            venv,
-            observation_space=spaces.Box(-10.0, 10.0, shape=(5,), dtype=np.float32),
-            action_space=spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32),
-        )
-
-    def reset(self) -> np.ndarray:
-        """Reset and return features."""
-        return features(self.venv.reset())
-
-    def step_async(self, actions: np.ndarray) -> None:
-        """Scale the actions to volts."""
-        self.venv.step_async(volts(actions, self.u_max))
-
-    def step_wait(self) -> Any:
-        """Features of the observations, and of the terminal ones in the infos."""
-        obs, rewards, dones, infos = self.venv.step_wait()
-        for info in infos:
-            if "terminal_observation" in info:
-                info["terminal_observation"] = features(info["terminal_observation"])
-        return features(obs), rewards, dones, infos
+    return getattr(stable_baselines3, name.upper())
 
 
-def load_hyperparams(algo: str, path: str | Path | None = None) -> dict[str, Any]:
-    """The hyperparameters of ``algo`` for ``BallBeam-v0``.
+def _motor(k_t: float, k_b: float, r_a: float) -> dict[str, float]:
+    table = BallBeamParams()
+    return {"K_t": table.K_t * k_t, "K_b": table.K_b * k_b, "R_a": table.R_a * r_a}
 
-    The file is one of RL Zoo's: a block per env id whose keys are RL Zoo's (``n_timesteps``,
-    ``policy``, ``n_envs``, ``env_kwargs``, ``policy_kwargs``, ``noise_type``/``noise_std``,
-    ``env_wrapper``) or the algorithm's constructor arguments. This trainer always trains on the
-    features of :mod:`ballbeam_gym.features`, so ``env_wrapper`` may only name
-    :class:`~ballbeam_gym.features.FeatureWrapper`; RL Zoo's ``normalize``, ``frame_stack``,
-    ``vec_env_wrapper``, ``callback`` and ``monitor_kwargs`` are RL Zoo's alone.
 
-    Args:
-        algo: ``"sac"``, ``"td3"`` or ``"ppo"``.
-        path: a YAML file in the RL Zoo's layout; default ``agents/hyperparams/<algo>.yml``.
+#: The episodes that pick the best model (reset options; env i seeded with 7000 + i): the paper's
+#: cases 1, 3 and 4 and five others with other starts, setpoints, balls, the power-consistent plant
+#: and motors off Table I by up to 15 %. None is a holdout episode.
+VALIDATION_EPISODES: list[dict[str, Any]] = [
+    {"x0": [0.38, 0, 0, 0], "ball": "nominal", "target": 0.2, "disturbance": None, "params": None, "model": "nominal"},
+    {"x0": [0.38, 0, 0, 0], "ball": "small", "target": 0.2, "disturbance": None, "params": None, "model": "nominal"},
+    {"x0": [0.38, 0, 0, 0], "ball": "small", "target": 0.2, "disturbance": CASE4_DISTURBANCE, "params": None, "model": "nominal"},
+    {"x0": [0.1, 0, 0.05, 0], "ball": {"mass": 0.024, "radius": 0.0088}, "target": 0.27, "disturbance": None,
+     "params": _motor(1.1, 0.9, 1.12), "model": "nominal"},
+    {"x0": [0.3, 0.05, -0.03, 0], "ball": {"mass": 0.031, "radius": 0.0099}, "target": 0.14, "disturbance": None,
+     "params": None, "model": "consistent"},
+    {"x0": [0.2, 0, 0, 0], "ball": "small", "target": 0.11, "disturbance": None,
+     "params": _motor(0.88, 1.1, 0.9), "model": "nominal"},
+    {"x0": [0.05, 0, -0.02, 0], "ball": "nominal", "target": 0.3, "disturbance": None, "params": None,
+     "model": "consistent"},
+    {"x0": [0.25, -0.05, 0.02, 0], "ball": {"mass": 0.02, "radius": 0.0085}, "target": 0.2,
+     "disturbance": None, "params": _motor(0.9, 0.87, 1.14), "model": "consistent"},
+]  # fmt: skip
+VALIDATION_SEED = 7000
 
-    Returns:
-        The block for ``BallBeam-v0``.
+
+def config_names() -> list[str]:
+    """The shipped configs' names."""
+    return sorted(p.stem for p in CONFIG_DIR.glob("*.yml"))
+
+
+def load_config(config: str | Path) -> dict[str, Any]:
+    """A config by name (``agents/configs/<name>.yml``) or path, checked.
 
     Raises:
-        ValueError: for an unknown algorithm, a file without that block, or a key this trainer
-            cannot honour (naming it).
+        ValueError: for a missing or unreadable file, unknown or missing keys, an unknown
+            algorithm or bar, or a bad agent spec (naming the file).
     """
-    if algo not in ALGORITHMS:
-        raise ValueError(f"unknown algo {algo!r}; valid are {sorted(ALGORITHMS)}")
-    file = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
-    data = yaml.safe_load(file.read_text())
-    if not isinstance(data, dict) or not isinstance(data.get(ENV_ID), dict):
-        raise ValueError(f"{file} has no {ENV_ID!r} block")
-    hp = dict(data[ENV_ID])
-    if "eval_freq" in hp:
+    from .quality import BARS
+
+    path = Path(config)
+    if not path.suffix:
+        path = CONFIG_DIR / f"{config}.yml"
+    if not path.is_file():
+        raise ValueError(f"no config {config!r} ({path}); the shipped configs are {config_names()}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ValueError(f"{path} is not readable YAML ({type(err).__name__}: {err})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} must hold a mapping of {list(_KEYS)}")
+    unknown = set(data) - set(_KEYS)
+    missing = set(_REQUIRED) - set(data)
+    if unknown or missing:
         raise ValueError(
-            f"{file}: eval_freq is not a hyperparameter (RL Zoo would pass it to "
-            f"{ALGORITHMS[algo].__name__} and fail); give it as --eval-freq (train(eval_freq=...)), "
-            f"default {EVAL_FREQ[algo]}"
+            f"{path}: unknown keys {sorted(unknown)}, missing keys {sorted(missing)}; valid keys "
+            f"are {list(_KEYS)}"
         )
-    unsupported = sorted(set(hp) & set(_ZOO_ONLY_KEYS))
-    if unsupported:
-        raise ValueError(
-            f"{file}: {unsupported} are RL Zoo settings that python -m ballbeam_gym.agents.train does not "
-            "implement; train such a file with python -m rl_zoo3.train"
-        )
-    wrapper = hp.get("env_wrapper")
-    if wrapper is not None and wrapper != _FEATURE_WRAPPER:
-        raise ValueError(
-            f"{file}: env_wrapper {wrapper!r} is not supported; python -m ballbeam_gym.agents.train always "
-            f"trains on the features of {_FEATURE_WRAPPER} (set that, or leave env_wrapper out)"
-        )
-    return hp
+    if data["algo"] not in ALGORITHMS:
+        raise ValueError(f"{path}: algo must be one of {list(ALGORITHMS)}, got {data['algo']!r}")
+    if data["quality"] not in BARS:
+        raise ValueError(f"{path}: quality must be one of {list(BARS)}, got {data['quality']!r}")
+    for key in ("n_timesteps", "n_envs", "eval_freq"):
+        value = data.get(key, 1)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{path}: {key} must be an integer >= 1, got {value!r}")
+    if "frame_skip" in (data.get("env_kwargs") or {}):
+        raise ValueError(f"{path}: the agents train on the 1 ms env; frame_skip is not a setting")
+    try:
+        AgentSpec.from_dict(data["agent"])
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: agent: {err}") from None
+    data["name"] = path.stem
+    return data
 
 
-#: The episodes that pick the best model: the paper's cases 1-4 and four validation episodes with
-#: other starts, setpoints and balls (not those of :data:`ballbeam_gym.agents.quality.OFF_CASE_SCENARIOS`).
-EVAL_EPISODES: dict[str, list[Any]] = {
-    "x0": [[0.38, 0, 0, 0], [0.38, 0, -0.0873, 0], [0.38, 0, 0, 0], [0.38, 0, 0, 0],
-           [0.1, 0, 0.05, 0], [0.3, 0.05, -0.03, 0], [0.2, 0, 0.0, 0], [0.05, 0, -0.02, 0]],
-    "ball": ["nominal", "nominal", "small", "small",
-             {"mass": 0.024, "radius": 0.0088}, {"mass": 0.031, "radius": 0.0099}, "small", "nominal"],
-    "target": [0.2, 0.2, 0.2, 0.2, 0.27, 0.14, 0.11, 0.3],
-    "disturbance": [None, None, None, CASE4_DISTURBANCE, None, None, None, None],
-}  # fmt: skip
+def _rig(config: dict[str, Any]) -> dict[str, Any] | None:
+    if config.get("rig") is None:
+        return None
+    rig = dict(config["rig"])
+    if isinstance(rig.get("delay_steps"), list):
+        rig["delay_steps"] = tuple(rig["delay_steps"])
+    return rig
 
 
-def make_envs(n_envs: int, env_kwargs: dict[str, Any], seed: int) -> tuple[VecEnv, VecEnv]:
-    """The training envs and the evaluation envs (:data:`EVAL_EPISODES`, at the training period)."""
-    train_env = VecMonitor(FeatureVecEnv(SB3VecEnv.make(n_envs, **env_kwargs)))
-    train_env.seed(seed)
-    eval_kwargs = {"frame_skip": env_kwargs.get("frame_skip", 1), **EVAL_EPISODES}
-    eval_kwargs["x0"] = np.array(eval_kwargs["x0"], dtype=np.float64)
-    for key in ("params", "reward_weights"):  # evaluate on the plant and the reward it trains on
-        if key in env_kwargs:
-            eval_kwargs[key] = env_kwargs[key]
-    eval_env = VecMonitor(
-        FeatureVecEnv(SB3VecEnv.make(len(EVAL_EPISODES["target"]), **eval_kwargs))
+def make_envs(config: dict[str, Any], n_envs: int, seed: int) -> tuple[Any, Any, AgentInterface]:
+    """The training envs, the validation envs (:data:`VALIDATION_EPISODES`) and the interface."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from ballbeam_gym.sb3 import SB3VecEnv
+
+    from .envs import DecisionVecEnv
+
+    spec = AgentSpec.from_dict(config["agent"])
+    interface = AgentInterface(spec, dt=0.001)
+    objective = dict(config.get("objective") or {})
+    env_kwargs = dict(config.get("env_kwargs") or {})
+    rig = _rig(config)
+    train_env = DecisionVecEnv(
+        SB3VecEnv.make(n_envs, rig=rig, frame_skip=1, **env_kwargs), interface, **objective
     )
-    eval_env.seed(seed + 10_000)
-    return train_env, eval_env
+    train_env.seed(seed)
+    eval_kwargs = {
+        k: env_kwargs[k] for k in ("reward_weights", "episode_seconds") if k in env_kwargs
+    }
+    eval_env = DecisionVecEnv(
+        SB3VecEnv.make(len(VALIDATION_EPISODES), rig=rig, frame_skip=1, **eval_kwargs),
+        interface,
+        episodes=VALIDATION_EPISODES,
+        episode_seed=VALIDATION_SEED,
+        **objective,
+    )
+    return VecMonitor(train_env), VecMonitor(eval_env), interface
 
 
-def train(
-    algo: str,
-    timesteps: int | None,
+def _zero_output(model: Any) -> None:
+    """Zero the actor's last linear layer, so that its deterministic action starts at 0."""
+    import torch
+    from torch import nn
+
+    actors = [model.policy.actor]
+    if getattr(model.policy, "actor_target", None) is not None:
+        actors.append(model.policy.actor_target)
+    with torch.no_grad():
+        for actor in actors:
+            last = [m for m in actor.mu.modules() if isinstance(m, nn.Linear)][-1]
+            last.weight.zero_()
+            last.bias.zero_()
+
+
+def _action_noise(config: dict[str, Any]) -> Any:
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+    noise = config.get("action_noise")
+    if noise is None:
+        return None
+    kind, std = noise.get("type"), float(noise.get("std", 0.1))
+    if kind == "normal":
+        return NormalActionNoise(np.zeros(1), np.full(1, std))
+    if kind == "ornstein-uhlenbeck":
+        return OrnsteinUhlenbeckActionNoise(
+            np.zeros(1), np.full(1, std), theta=float(noise.get("theta", 0.15)), dt=1.0
+        )
+    raise ValueError(f"action_noise type must be normal or ornstein-uhlenbeck, got {kind!r}")
+
+
+def train_seed(
+    config: dict[str, Any],
     seed: int,
     out: str | Path,
     *,
-    hyperparams: str | Path | None = None,
+    timesteps: int | None = None,
     n_envs: int | None = None,
     eval_freq: int | None = None,
-    tensorboard: bool = False,
-    progress_bar: bool = True,
+    progress_bar: bool = False,
     verbose: int = 0,
+    torch_threads: int = 1,
     command: str = "",
+    note: str = "",
 ) -> Path:
-    """Train, keep the best model, export it; see the module docstring.
+    """Train one seed into the folder ``out``, keep its best model, export it.
 
     Args:
-        algo: ``"sac"``, ``"td3"`` or ``"ppo"``.
-        timesteps: total env steps (default: the file's ``n_timesteps``).
-        seed: seed of the model, the training envs and the evaluation envs.
-        out: run directory.
-        hyperparams: YAML file (default: the shipped one).
-        n_envs: number of training envs (default: the file's).
-        eval_freq: env steps between evaluations (default: :data:`EVAL_FREQ` of the algorithm).
-        tensorboard: write TensorBoard logs to ``out/tb``.
+        config: a loaded config (:func:`load_config`).
+        seed: seed of the model and the training envs.
+        out: the seed's folder (created; it must not hold another run: see :func:`main`).
+        timesteps: decisions in all (default: the config's ``n_timesteps``), >= 1.
+        n_envs: envs in parallel (default: the config's).
+        eval_freq: decisions between evaluations (default: the config's, else 25 000).
         progress_bar: show SB3's progress bar.
         verbose: SB3 verbosity.
-        command: the command line, recorded in the policy's metadata.
+        torch_threads: torch's intra-op threads. One by default: the networks are small, and on
+            a shared 2-core machine two threads made each gradient step ten times slower
+            (14.5 ms against 1.4 ms for a 128x128 MLP on a batch of 256, at a load average of 5).
+        command: the command line, recorded in the export.
+        note: a remark recorded in the export.
 
     Returns:
-        The stem of the exported policy, ``out/policy``.
+        The stem of the export, ``out/policy``.
     """
-    hp = load_hyperparams(algo, hyperparams)
-    total = int(timesteps if timesteps is not None else hp["n_timesteps"])
-    n = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
-    env_kwargs = dict(hp.get("env_kwargs", {}))
-    algo_kwargs = {k: v for k, v in hp.items() if k not in _ZOO_KEYS}
+    import torch
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    from .export import export
+
+    torch.set_num_threads(int(torch_threads))
+    total = int(timesteps if timesteps is not None else config["n_timesteps"])
+    if total < 1:
+        raise ValueError(f"timesteps must be >= 1 decision, got {total}")
+    n = int(n_envs if n_envs is not None else config["n_envs"])
+    freq = int(eval_freq if eval_freq is not None else config.get("eval_freq", 25_000))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    train_env, eval_env = make_envs(n, env_kwargs, seed)
-    freq = int(eval_freq if eval_freq is not None else EVAL_FREQ[algo])
+    train_env, eval_env, interface = make_envs(config, n, seed)
     callback = EvalCallback(
         eval_env,
-        n_eval_episodes=len(EVAL_EPISODES["target"]),
+        n_eval_episodes=len(VALIDATION_EPISODES),
         eval_freq=max(freq // n, 1),
         best_model_save_path=str(out),
         log_path=str(out),
         deterministic=True,
         verbose=verbose,
     )
-    if hp.get("noise_type") is not None:
-        if hp["noise_type"] != "normal":
-            raise ValueError(f"noise_type must be 'normal', got {hp['noise_type']!r}")
-        algo_kwargs["action_noise"] = NormalActionNoise(
-            np.zeros(1), np.full(1, float(hp.get("noise_std", 0.1)))
-        )
-    model = ALGORITHMS[algo](
-        hp.get("policy", "MlpPolicy"),
+    algo = _algorithm(config["algo"])
+    kwargs = dict(config.get("algo_kwargs") or {})
+    if config.get("action_noise") is not None:
+        kwargs["action_noise"] = _action_noise(config)
+    model = algo(
+        "MlpPolicy",
         train_env,
         seed=seed,
         device="cpu",
         verbose=verbose,
-        tensorboard_log=str(out / "tb") if tensorboard else None,
-        policy_kwargs=hp.get("policy_kwargs"),
-        **algo_kwargs,
+        policy_kwargs=config.get("policy_kwargs"),
+        **kwargs,
     )
-    # What the zips were trained on, for the resolver (ballbeam_gym.agents.resolve.TRAINING_ATTRIBUTE).
-    model.ballbeam_training = {
-        "obs": "features",
-        "frame_skip": int(env_kwargs.get("frame_skip", 1)),
-    }
-    start = time.perf_counter()
+    if config.get("zero_init_output"):
+        _zero_output(model)
+    load_before = os.getloadavg()[0]
+    start, cpu_start = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     model.save(out / "final_model")
     best = out / "best_model.zip"
-    chosen = ALGORITHMS[algo].load(best, device="cpu") if best.is_file() else model
-    agent_dt = env_kwargs.get("frame_skip", 1) * DT_INTERNAL
-    u_max = float(train_env.venv.u_max)
+    evaluations = len(callback.evaluations_timesteps)
+    chosen = algo.load(best, device="cpu") if best.is_file() else model
+    agent_dt = interface.spec.agent_dt
+    episode_s = float((config.get("env_kwargs") or {}).get("episode_seconds", 20.0))
     meta = {
         "command": command,
-        "timesteps": total,
+        **({"note": note} if note else {}),
+        "config": {k: v for k, v in config.items() if k != "name"},
+        "config_name": config.get("name"),
+        "family": config.get("name"),
         "seed": seed,
+        "timesteps": total,
+        "decision_period_s": agent_dt,
         "n_envs": n,
-        "train_seconds": round(wall, 1),
-        "best_eval_mean_reward": float(callback.best_mean_reward),
+        "budget_env_s": round(
+            total * agent_dt + evaluations * len(VALIDATION_EPISODES) * episode_s, 3
+        ),
+        "training_env_s": round(total * agent_dt, 3),
+        "evaluations": evaluations,
+        "best_eval_mean_reward": float(callback.best_mean_reward) if evaluations else None,
         "eval_freq": freq,
-        "hyperparams": hp,
+        "validation_episodes": len(VALIDATION_EPISODES),
+        "train_seconds": round(wall, 1),
+        "train_cpu_seconds": round(cpu, 1),
+        "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        "cpu_count": os.cpu_count(),
+        "torch_threads": int(torch_threads),
     }
-    policy = export_sb3(chosen, agent_dt=agent_dt, u_max=u_max, metadata=meta)
+    policy = export(chosen, interface.spec, metadata=meta)
     stem = out / "policy"
     policy.save(stem)
     train_env.close()
@@ -269,68 +364,245 @@ def train(
     return stem
 
 
-def ship(stem: str | Path, name: str, folder: Path = SHIPPED_DIR) -> None:
-    """Copy an exported policy (``.npz`` and ``.json``) into ``folder`` as the agent ``name``.
+def _seed_task(task: tuple[dict[str, Any], int, dict[str, Any]]) -> dict[str, bytes]:
+    """One seed trained in a folder of its own; its files come back as bytes (any executor)."""
+    config, seed, kwargs = task
+    with tempfile.TemporaryDirectory(prefix=f"ballbeam-train-{seed}-") as tmp:
+        train_seed(config, seed, tmp, **kwargs)
+        return {
+            name: (Path(tmp) / name).read_bytes()
+            for name in SEED_OUTPUTS
+            if (Path(tmp) / name).is_file()
+        }
 
-    ``folder`` is ``agents/shipped`` for the format-1 agents, ``agents/shipped/rig`` for the
-    rig agents (:func:`ballbeam_gym.agents.rig_train.ship`).
+
+def train(
+    config: str | Path | dict[str, Any],
+    seeds: Sequence[int],
+    out: str | Path,
+    *,
+    executor: Any = None,
+    progress: bool | None = None,
+    **kwargs: Any,
+) -> dict[int, Path]:
+    """Train ``seeds`` of a config, each into ``out/<seed>`` (see the module docstring).
+
+    Args:
+        config: a config name, path, or the loaded mapping.
+        seeds: the seeds, each trained as one task.
+        out: the folder the seeds' folders go into (created).
+        executor: where the seeds run (:mod:`ballbeam_gym.lab.executors`; default: this process).
+        progress: draw a bar of the seeds done (None: when stderr is a terminal).
+        **kwargs: :func:`train_seed`'s keyword arguments.
+
+    Returns:
+        ``{seed: the stem of its export}``.
     """
-    folder.mkdir(parents=True, exist_ok=True)
-    for suffix in (".npz", ".json"):
-        shutil.copyfile(Path(stem).with_suffix(suffix), (folder / name).with_suffix(suffix))
+    from ballbeam_gym.lab.executors import SerialExecutor
+    from ballbeam_gym.lab.progress import progress_bar
+
+    cfg = load_config(config) if not isinstance(config, dict) else config
+    executor = executor or SerialExecutor()
+    out = Path(out)
+    tasks = [(cfg, int(s), kwargs) for s in seeds]
+    stems: dict[int, Path] = {}
+    with progress_bar(len(tasks), f"training {cfg['name']}", unit="seed", force=progress) as bar:
+
+        def done(i: int, files: dict[str, bytes]) -> None:
+            folder = out / str(tasks[i][1])
+            folder.mkdir(parents=True, exist_ok=True)
+            for name, data in files.items():
+                (folder / name).write_bytes(data)
+            stems[tasks[i][1]] = folder / "policy"
+            bar.update(1)
+
+        executor.map(_seed_task, tasks, on_result=done)
+    return {s: stems[s] for s in seeds}
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"``, ``"0,2,7"`` or ``"3"`` as a list of distinct seeds.
+
+    Raises:
+        ValueError: for anything else, negative seeds, or more than :data:`MAX_SEEDS`.
+    """
+    seeds: list[int] = []
+    for part in str(text).split(","):
+        low, sep, high = part.strip().partition("-")
+        if not (low.isdigit() and (not sep or high.isdigit())):
+            raise ValueError(f"seeds must look like 0-4, 0,2,7 or 3; got {text!r}")
+        first, last = int(low), int(high) if sep else int(low)
+        if last < first or last - first >= MAX_SEEDS:
+            raise ValueError(f"bad seed range {part!r} in {text!r}")
+        seeds += [s for s in range(first, last + 1) if s not in seeds]
+    if len(seeds) > MAX_SEEDS:
+        raise ValueError(f"at most {MAX_SEEDS} seeds per run, got {len(seeds)}")
+    return seeds
+
+
+def ship(
+    stems: dict[int, Path],
+    family: str,
+    bar: str,
+    *,
+    force: bool = False,
+    folder: Path = SHIPPED_DIR,
+) -> list[str]:
+    """Install each seed's export as ``folder/family/<seed>`` after the quality checks.
+
+    Args:
+        stems: ``{seed: export stem}`` of this run.
+        family: the shipped family's name.
+        bar: the config's quality bar.
+        force: ship a seed that fails the bar or the comparison with the seed it replaces.
+        folder: the shipped agents' folder.
+
+    Returns:
+        One line per seed: its verdict.
+
+    Raises:
+        ValueError: when a seed was never evaluated, or (without ``force``) fails its bar or is
+            worse than the seed it replaces; nothing is shipped then.
+    """
+    from .quality import check
+
+    lines, verdicts = [], []
+    for seed, stem in sorted(stems.items()):
+        info = json.loads(stem.with_suffix(".json").read_text())
+        if not info.get("evaluations"):
+            raise ValueError(
+                f"seed {seed} was never evaluated during training ({info['timesteps']} decisions, "
+                f"an evaluation every {info['eval_freq']}); train longer or lower --eval-freq. "
+                "Nothing was shipped"
+            )
+        new = check(AgentPolicy.from_files(stem), bar)
+        old_stem = folder / family / str(seed)
+        old = None
+        if old_stem.with_suffix(".json").is_file():
+            old = check(AgentPolicy.from_files(old_stem), bar)
+        ok = new.holds and (old is None or new.at_least(old))
+        verdicts.append(ok)
+        lines.append(
+            f"seed {seed}: {new.summary()}"
+            + ("" if old is None else f"; the shipped seed {seed}: {old.summary()}")
+        )
+    if not all(verdicts) and not force:
+        raise ValueError(
+            "not shipped (--force ships anyway):\n  "
+            + "\n  ".join(line for line, ok in zip(lines, verdicts, strict=True) if not ok)
+        )
+    target = folder / family
+    target.mkdir(parents=True, exist_ok=True)
+    for seed, stem in stems.items():
+        for suffix in (".npz", ".json"):
+            shutil.copyfile(stem.with_suffix(suffix), (target / str(seed)).with_suffix(suffix))
+    return lines
+
+
+def _check_ship_target(family: str, folder: Path = SHIPPED_DIR) -> str | None:
+    """Why ``--ship FAMILY`` cannot write (None when it can)."""
+    import re
+
+    if not re.fullmatch(r"[a-z0-9][a-z0-9-]*", family):
+        return f"--ship {family!r}: a family's name is lower-case letters, digits and '-'"
+    target = folder / family
+    probe = target if target.is_dir() else folder
+    if not (probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)):
+        return f"--ship {family!r}: {probe} is not a writable folder"
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
+    """Command-line entry point (``ballbeam-train``)."""
+    from ballbeam_gym.lab.cli import command
+
+    return command(_main)(argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
+    from ballbeam_gym.lab.cli import (
+        add_executor_arguments,
+        add_output_arguments,
+        command_line,
+        executor_from_args,
+        positive_int,
+        results_folder,
+    )
+
     parser = argparse.ArgumentParser(
         prog="python -m ballbeam_gym.agents.train", description=__doc__.split("\n\n")[0]
     )
-    parser.add_argument("--algo", choices=sorted(ALGORITHMS), required=True)
     parser.add_argument(
-        "--timesteps", type=int, default=None, help="default: the file's n_timesteps"
+        "--config", required=True, help=f"a name in agents/configs ({config_names()}) or a path"
     )
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=None, help="run directory (default: runs/<algo>)")
-    parser.add_argument("--hyperparams", default=None, help="YAML file (default: the shipped one)")
-    parser.add_argument("--n-envs", type=int, default=None)
+    parser.add_argument("--seeds", default="0", help="seeds: 0-4, 0,2,7 or 3 (default: 0)")
+    parser.add_argument("--seed", dest="seeds", help=argparse.SUPPRESS)
     parser.add_argument(
-        "--eval-freq",
-        type=int,
-        default=None,
-        help=f"env steps between evaluations (default: {EVAL_FREQ})",
+        "--timesteps", type=positive_int, default=None, help="decisions (default: the config's)"
     )
-    parser.add_argument("--tensorboard", action="store_true", help="log to <out>/tb")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_output_arguments(parser, "train")
+    parser.add_argument("--n-envs", type=positive_int, default=None)
+    parser.add_argument("--eval-freq", type=positive_int, default=None)
     parser.add_argument(
-        "--ship", metavar="NAME", default=None, help="install as shipped agent NAME"
+        "--ship", metavar="FAMILY", default=None, help="install as the shipped family FAMILY"
     )
+    parser.add_argument(
+        "--force", action="store_true", help="--ship even if a seed fails its bar or comparison"
+    )
+    parser.add_argument("--torch-threads", type=positive_int, default=1, help="default: 1")
+    parser.add_argument("--note", default="", help="a remark recorded in the exports' JSON")
     parser.add_argument("-v", "--verbose", type=int, default=0)
+    add_executor_arguments(parser)
     args = parser.parse_args(argv)
-    out = args.out or f"runs/{args.algo}"
-    command = "python -m ballbeam_gym.agents.train " + " ".join(
-        argv if argv is not None else sys.argv[1:]
-    )
-    stem = train(
-        args.algo,
-        args.timesteps,
-        args.seed,
-        out,
-        hyperparams=args.hyperparams,
-        n_envs=args.n_envs,
-        eval_freq=args.eval_freq,
-        tensorboard=args.tensorboard,
-        progress_bar=not args.no_progress,
-        verbose=args.verbose,
-        command=command,
-    )
-    info = json.loads(stem.with_suffix(".json").read_text())
-    print(
-        f"trained {args.algo} in {info['train_seconds']} s; best eval reward {info['best_eval_mean_reward']:.1f}"
-    )
-    print(f"exported {stem}.npz / .json")
+    try:
+        cfg = load_config(args.config)
+        seeds = parse_seeds(args.seeds)
+    except ValueError as err:
+        parser.error(str(err))
     if args.ship:
-        ship(stem, args.ship)
-        print(f"shipped as agents/shipped/{args.ship}.npz / .json")
+        why = _check_ship_target(args.ship)
+        if why:
+            parser.error(why)
+    if args.out is None:
+        from ballbeam_gym.lab.outputs import default_out
+
+        args.out = str(default_out(cfg["name"], root="runs"))
+    folder = results_folder(parser, args, "train", [str(s) for s in seeds], replace_earlier=False)
+    command = command_line(argv, "ballbeam-train")
+    executor = executor_from_args(args, parser) if len(seeds) > 1 else None
+    serial = executor is None or getattr(executor, "workers", 1) == 1
+    kwargs = {
+        "timesteps": args.timesteps, "n_envs": args.n_envs, "eval_freq": args.eval_freq,
+        "progress_bar": serial and sys.stderr.isatty(), "verbose": args.verbose,
+        "torch_threads": args.torch_threads, "command": command, "note": args.note,
+    }  # fmt: skip
+    start = time.perf_counter()
+    with folder as tmp:
+        stems = train(cfg, seeds, tmp, executor=executor, **kwargs)
+        lines = []
+        for seed, stem in stems.items():
+            info = json.loads(stem.with_suffix(".json").read_text())
+            reward = info["best_eval_mean_reward"]
+            lines.append(
+                f"seed {seed}: {info['timesteps']} decisions ({info['budget_env_s']:.0f} env-s) "
+                f"in {info['train_seconds']} s; best validation reward "
+                + ("never evaluated" if reward is None else f"{reward:.1f}")
+            )
+        folder.record.update(
+            command=command, config=cfg["name"], seeds=seeds,
+            seconds=round(time.perf_counter() - start, 1),
+        )  # fmt: skip
+        final = {s: Path(args.out) / str(s) / "policy" for s in stems}
+    print("\n".join(lines))
+    print(f"exported {', '.join(f'{p}.npz/.json' for p in final.values())}")
+    if args.ship:
+        try:
+            for line in ship(final, args.ship, cfg["quality"], force=args.force):
+                print(line)
+        except ValueError as err:
+            print(str(err), file=sys.stderr)
+            return 1
+        print(f"shipped as {SHIPPED_DIR / args.ship}/<seed>.npz / .json: {sorted(final)}")
     return 0
 
 

@@ -9,10 +9,10 @@ import numpy as np
 
 from ballbeam_gym import _xp as xp
 from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.space import Dimension
 
 from ._dsc_common import check_gains, low_pass, voltage_58
 from .base import Controller, next_initialised, reference_derivatives
-from .space import Dimension
 
 __all__ = ["DSC", "InfeasibleArcsineError"]
 

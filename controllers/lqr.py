@@ -11,10 +11,10 @@ from scipy.signal import cont2discrete
 from ballbeam_gym.dynamics import equilibrium_voltage
 from ballbeam_gym.integrator import NOMINAL, state_derivative
 from ballbeam_gym.params import BallBeamParams, Coefficients
+from ballbeam_gym.space import Dimension
 
 from ._dsc_common import check_gains
 from .base import Controller, next_initialised, reference_derivatives
-from .space import Dimension
 
 __all__ = ["LQR", "linearise"]
 

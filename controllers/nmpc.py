@@ -19,11 +19,11 @@ from scipy.linalg import solve_discrete_are
 from ballbeam_gym.dynamics import equilibrium_voltage
 from ballbeam_gym.integrator import DT_INTERNAL, NOMINAL, SIMPLIFIED, integrate, rk4_step
 from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.space import Dimension
 
 from ._dsc_common import check_gains
 from .base import Controller, check_dt
 from .lqr import LQR
-from .space import Dimension
 
 __all__ = ["MEASUREMENTS", "NMPC", "STATUS"]
 

@@ -12,10 +12,10 @@ from ballbeam_gym.dynamics import (
     lever_cos_theta,
 )
 from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.space import Dimension
 
 from ._dsc_common import check_gains
 from .base import Controller, next_initialised, reference_derivatives
-from .space import Dimension
 
 __all__ = ["SMC"]
 

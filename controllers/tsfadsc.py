@@ -8,10 +8,10 @@ from typing import Any, ClassVar
 from ballbeam_gym import _xp as xp
 from ballbeam_gym.fuzzy import OMEGA, ts_coefficients
 from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.space import Dimension
 
 from ._dsc_common import check_gains, low_pass, voltage_58
 from .base import Controller, next_initialised, reference_derivatives
-from .space import Dimension
 
 __all__ = ["TSFADSC"]
 

@@ -14,8 +14,10 @@ and where they came from (``scripts/tune.py`` writes them; see the README, "Fair
 }
 ```
 
-The shipped ones live in ``controllers/configs/<name>.json`` and load by name (``smc-tuned``)
-through the policy resolver (:func:`ballbeam_gym.agents.resolve.resolve_policy`); any other file loads by path.
+The shipped ones live in ``controllers/configs/<name>.json`` and load by name (``smc-tuned``):
+the policy registry (:mod:`ballbeam_gym.lab.registry`) names each by an entry point of this module
+(``smc-tuned = "ballbeam_gym.controllers.tuned:smc_tuned"``, a :class:`TunedConfiguration`); any
+other file loads by path through :data:`TUNED_FILES`, the resolver's loader of these files.
 The files hold plain JSON, so loading one runs no code. The defaults of every controller stay the
 paper's (or, for SMC, LQR and NMPC, this project's documented ones).
 """
@@ -26,7 +28,17 @@ import json
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CONFIGS_DIR", "FORMAT", "load_tuned", "load_tuned_file", "tuned_names", "write_tuned"]
+__all__ = [
+    "CONFIGS_DIR",
+    "FORMAT",
+    "TUNED_FILES",
+    "TunedConfiguration",
+    "TunedFiles",
+    "load_tuned",
+    "load_tuned_file",
+    "tuned_names",
+    "write_tuned",
+]
 
 CONFIGS_DIR = Path(__file__).parent / "configs"
 FORMAT = 1
@@ -142,3 +154,86 @@ def write_tuned(
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=2) + "\n")
     return path
+
+
+class TunedConfiguration:
+    """A shipped tuned configuration as the registry sees it: called with ``dt`` and overrides.
+
+    Args:
+        name: the configuration's name (``"smc-tuned"``).
+    """
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __call__(self, dt: float = 0.001, **overrides: Any) -> Any:
+        """The tuned controller (``overrides`` set design parameters on top of the file's)."""
+        return load_tuned(self.name, dt=dt, **overrides)[0]
+
+    @property
+    def provenance(self) -> dict[str, Any]:
+        """What the file records: the controller, its parameters, the study that chose them."""
+        return json.loads((CONFIGS_DIR / f"{self.name}.json").read_text())
+
+    def __repr__(self) -> str:
+        return f"TunedConfiguration({self.name!r})"
+
+
+def __getattr__(attribute: str) -> TunedConfiguration:
+    """``smc_tuned`` is the shipped configuration ``smc-tuned`` (what the entry points name)."""
+    name = attribute.replace("_", "-")
+    if not attribute.startswith("_") and name in tuned_names():
+        return TunedConfiguration(name)
+    raise AttributeError(f"module {__name__!r} has no attribute {attribute!r}")
+
+
+class TunedFiles:
+    """The tuned-configuration file format as the evaluation layer sees it, through the registry.
+
+    The resolver asks :meth:`accepts` and :meth:`load`; the tuner writes with :meth:`write` and
+    asks :meth:`written_here` before it replaces a file, and whether a path is in
+    :attr:`shipped_dir`, the package's own configurations.
+    """
+
+    #: Where the package's own configurations live.
+    shipped_dir = CONFIGS_DIR
+
+    @staticmethod
+    def accepts(path: str | Path) -> bool:
+        """Whether ``path`` is a JSON file with a tuned configuration's ``controller`` field."""
+        path = Path(path)
+        if path.suffix != ".json" or not path.is_file() or path.with_suffix(".npz").is_file():
+            return False
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            return True  # a .json alone is a configuration's; the loader names what is wrong
+        return isinstance(data, dict) and "controller" in data
+
+    @staticmethod
+    def load(path: str | Path, dt: float = 0.001, **overrides: Any) -> tuple[Any, dict[str, Any]]:
+        """The controller of a configuration file and what the file records."""
+        return load_tuned_file(path, dt=dt, **overrides)
+
+    @staticmethod
+    def written_here(path: str | Path) -> str | None:
+        """The controller of a configuration this format wrote at ``path`` (None if it is not one)."""
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            return None
+        if isinstance(data, dict) and data.get("format") == FORMAT and "provenance" in data:
+            return str(data.get("controller"))
+        return None
+
+    @staticmethod
+    def params(path: str | Path) -> dict[str, Any]:
+        """A configuration's design parameters (tuples as tuples)."""
+        data = json.loads(Path(path).read_text())
+        return {k: tuple(v) if isinstance(v, list) else v for k, v in data["params"].items()}
+
+    write = staticmethod(write_tuned)
+
+
+#: The instance the ``ballbeam_gym.policy_files`` entry point names.
+TUNED_FILES = TunedFiles()

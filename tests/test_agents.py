@@ -1,89 +1,88 @@
+"""The agents: one policy format, one training env, one trainer, one quality check."""
+
+import itertools
 import json
 import shutil
+import subprocess
+import sys
+from pathlib import Path
 
-import ballbeam_gym.agents
 import gymnasium as gym
 import numpy as np
 import pytest
-import yaml
-from ballbeam_gym.agents.policy import LearnedPolicy, PolicyFileError
-from ballbeam_gym.agents.quality import bar_holds
-from ballbeam_gym.agents.train import ALGORITHMS, HYPERPARAMS_DIR, train
+from ballbeam_gym.agents import families
+from ballbeam_gym.agents.envs import DecisionVecEnv
+from ballbeam_gym.agents.export import export
+from ballbeam_gym.agents.policy import AgentInterface, AgentPolicy, AgentSpec, PolicyFileError
+from ballbeam_gym.agents.quality import check
+from ballbeam_gym.agents.train import (
+    CONFIG_DIR,
+    load_config,
+    parse_seeds,
+    ship,
+    train,
+    train_seed,
+)
 from numpy.testing import assert_allclose, assert_array_equal
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from ballbeam_gym.features import features
-from ballbeam_gym.lab.rollout import rollout
+from ballbeam_gym import agents
+from ballbeam_gym.lab import registry
+from ballbeam_gym.lab.rig_study import band_holds
+from ballbeam_gym.lab.rollout import rollout, rollout_batch
+from ballbeam_gym.sb3 import SB3VecEnv
 
-BEST = "sac"  # the best shipped policy (see the README's table)
-
-
-def _tiny_hyperparams(algo, tmp_path):
-    hp = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())["BallBeam-v0"]
-    hp.update(n_timesteps=400, n_envs=2)
-    if algo == "ppo":
-        hp.update(n_steps=64, batch_size=64, n_epochs=1)
-    else:
-        hp.update(learning_starts=100, batch_size=32, buffer_size=1000, gradient_steps=1)
-    path = tmp_path / f"{algo}.yml"
-    path.write_text(yaml.safe_dump({"BallBeam-v0": hp}))
-    return path
-
-
-@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
-def test_training_smoke_run_writes_a_loadable_model(algo, tmp_path):
-    out = tmp_path / "run"
-    stem = train(algo, None, 0, out, hyperparams=_tiny_hyperparams(algo, tmp_path), eval_freq=200,
-                 progress_bar=False, command="pytest smoke")  # fmt: skip
-    for name in (
-        "policy.npz",
-        "policy.json",
-        "final_model.zip",
-        "best_model.zip",
-        "evaluations.npz",
-    ):
-        assert (out / name).is_file(), name
-    policy = ballbeam_gym.agents.load(path=stem)
-    meta = json.loads((out / "policy.json").read_text())
-    assert meta["algo"] == algo and meta["timesteps"] == 400 and meta["command"] == "pytest smoke"
-    # The NumPy export acts like the SB3 model itself (features in, normalised action out).
-    model = ALGORITHMS[algo].load(out / "best_model.zip", device="cpu")
-    obs = np.random.default_rng(0).uniform(
-        [0, -0.3, -0.09, -1, 0.1], [0.4, 0.3, 0.09, 1, 0.3], size=(32, 5)
-    )
-    sb3_action, _ = model.predict(features(obs), deterministic=True)
-    assert_allclose(policy.network(obs), np.clip(sb3_action[:, 0], -1, 1), atol=1e-5)
-    u, _ = policy.predict(obs)
-    assert u.shape == (32, 1) and np.isfinite(u).all() and np.abs(u).max() <= 12.0
+ROOT = Path(__file__).resolve().parents[1]
+BEST = "sac@0"  # the best plain shipped policy
+RIG = {"noise": True, "delay_steps": (0, 3)}
+#: Every kind of input and output an agent can have.
+SPECS = {
+    "plain": AgentSpec(observation="last", previous_output=False),
+    "lowpass-history": AgentSpec(observation="mean", history=2, action="lowpass", lowpass_alpha=0.3),
+    "incremental-both": AgentSpec(observation="both", history=1, action="incremental", max_step_v=1.0),
+    "integral": AgentSpec(error_integral=True, history=1),
+    "residual": AgentSpec(
+        history=1, action="lowpass", lowpass_alpha=0.5, residual_base="tsfadsc",
+        residual_bound_v=2.0,
+    ),
+}  # fmt: skip
+#: Makes ``import torch`` (and Stable-Baselines3) fail in a subprocess. Not ``sys.modules["torch"] =
+#: None``: SciPy's array-API helpers getattr() whatever that entry holds, and fail on None.
+_NO_TORCH = """
+import importlib.abc, sys
+class _Blocked(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("torch", "stable_baselines3", "sb3_contrib"):
+            raise ImportError(f"{name} is blocked")
+sys.meta_path.insert(0, _Blocked())
+"""
 
 
-def test_training_is_reproducible_with_a_seed(tmp_path):
-    hp = _tiny_hyperparams("ppo", tmp_path)
-    a = ballbeam_gym.agents.load(
-        path=train("ppo", None, 3, tmp_path / "a", hyperparams=hp, progress_bar=False)
-    )
-    b = ballbeam_gym.agents.load(
-        path=train("ppo", None, 3, tmp_path / "b", hyperparams=hp, progress_bar=False)
-    )
-    for (wa, ba), (wb, bb) in zip(a.weights, b.weights, strict=True):
-        assert_array_equal(wa, wb) and assert_array_equal(ba, bb)
+def _random_policy(spec, seed=0, scale=0.5, dt=0.001, squash="tanh"):
+    rng = np.random.default_rng(seed)
+    sizes = [AgentInterface(spec, dt).input_size, 16, 16, 1]
+    weights = [
+        (rng.normal(0.0, scale, (o, i)), rng.normal(0.0, 0.1, o))
+        for i, o in itertools.pairwise(sizes)
+    ]
+    return AgentPolicy(weights, "relu", spec, dt=dt, squash=squash)
 
 
-def test_shipped_agents_are_listed():
-    assert set(ballbeam_gym.agents.available()) == {
-        "ppo",
-        "sac",
-        "td3",
-        "sac-rig",
-        "residual-tsfadsc",
-    }
-    assert ballbeam_gym.agents.policy_names()[:4] == ["dsc", "tsfadsc", "smc", "lqr"]
+def _zeroed(policy):
+    weights = [(w.copy(), b.copy()) for w, b in policy.weights]
+    weights[-1] = (np.zeros_like(weights[-1][0]), np.zeros_like(weights[-1][1]))
+    return AgentPolicy(weights, policy.activation, policy.spec, dt=policy.dt)
 
 
-@pytest.mark.parametrize("name", ballbeam_gym.agents.available())
-def test_every_shipped_policy_loads_and_acts_single_batched_and_through_evaluate_policy(name):
-    policy = ballbeam_gym.agents.load(name)
+# --- the shipped agents ----------------------------------------------------------------------------
+def _members():
+    return [f"{f}@{s}" for f in agents.available() for s in agents.seeds(f)]
+
+
+@pytest.mark.parametrize("name", _members())
+def test_every_shipped_agent_loads_and_acts_single_batched_and_through_evaluate_policy(name):
+    policy = agents.load(name)
     obs = np.array([0.38, 0.0, 0.0, 0.0, 0.2], dtype=np.float32)
     u, state = policy.predict(obs)
     assert u.shape == (1,) and np.isfinite(u).all()
@@ -98,70 +97,315 @@ def test_every_shipped_policy_loads_and_acts_single_batched_and_through_evaluate
     venv = DummyVecEnv([lambda c=c: gym.make("BallBeam-v0", case=c, **kwargs) for c in (1, 3)])
     rewards, _ = evaluate_policy(policy, venv, n_eval_episodes=2, return_episode_rewards=True)
     assert sorted(rewards) == pytest.approx(sorted(single), rel=1e-9)
-    info = ballbeam_gym.agents.info(name)
-    assert info["command"].startswith(
-        ("python -m ballbeam_gym.agents.train", "python -m ballbeam_gym.agents.rig_train")
+    info = agents.info(name)
+    assert info["train_seconds"] <= 1800 and info["timesteps"] > 0
+
+
+@pytest.mark.parametrize("family", agents.available())
+def test_shipped_agents_load_and_run_without_torch(family):
+    code = _NO_TORCH + (
+        "import numpy as np\n"
+        "from ballbeam_gym import agents\n"
+        f"p = agents.load({family + '@0'!r})\n"
+        "u, s = p.predict(np.array([0.38, 0, 0, 0, 0.2], dtype=np.float32))\n"
+        "ub, sb = p.predict(np.tile([0.38, 0, 0, 0, 0.2], (3, 1)))\n"
+        "assert u.shape == (1,) and ub.shape == (3, 1) and np.isfinite(ub).all()\n"
+        "assert not any(m.split('.')[0] == 'torch' for m in sys.modules)\n"
+        "print(float(u[0]))\n"
     )
-    assert info["train_seconds"] <= 1800
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert abs(float(done.stdout.split()[-1])) <= 12.0
 
 
-def test_best_shipped_policy_meets_the_quality_bar_on_case_1():
-    result = bar_holds(rollout(ballbeam_gym.agents.load(BEST), case=1), from_s=8.0)
+def test_a_family_is_named_by_its_seeds():
+    assert agents.seeds("sac") == registry.family_seeds("sac")
+    with pytest.raises(ValueError, match=r"family of 1 seed\(s\) \(0,\); load one as 'sac@0'"):
+        agents.load("sac")
+    with pytest.raises(ValueError, match=r"'sac' has no seed 7; its seeds are \(0,\)"):
+        agents.load("sac@7")
+    with pytest.raises(ValueError, match="unknown agent family 'a2c'; shipped families are"):
+        agents.load("a2c@0")
+
+
+def test_best_plain_agent_meets_the_band_on_case_1():
+    result = band_holds(rollout(agents.load(BEST), case=1), from_s=8.0)
     assert result["holds"], result
 
 
 def test_zero_order_hold_equals_the_coarse_env():
-    policy_fine = ballbeam_gym.agents.load(BEST, dt=0.001)
-    policy_coarse = ballbeam_gym.agents.load(BEST, dt=0.02)
-    fine = rollout(policy_fine, case=1, episode_seconds=2.0)
-    coarse = rollout(policy_coarse, case=1, episode_seconds=2.0, frame_skip=20)
+    fine = rollout(agents.load(BEST, dt=0.001), case=1, episode_seconds=2.0)
+    coarse = rollout(agents.load(BEST, dt=0.02), case=1, episode_seconds=2.0, frame_skip=20)
     assert_allclose(fine.states[::20], coarse.states, rtol=0, atol=1e-12)
     u = fine.inputs[:-1].reshape(-1, 20)
     assert (u == u[:, :1]).all()  # held for 20 ms
 
 
 def test_hold_requires_a_dividing_period():
-    with pytest.raises(ValueError, match="must divide the agent's control period"):
-        ballbeam_gym.agents.load(BEST, dt=0.003)
+    with pytest.raises(
+        ValueError,
+        match=r"must divide the agent's control period 0.02 s.*dt = 0.001, 0.002, 0.004, 0.005, 0.01, 0.02",
+    ):
+        agents.load(BEST, dt=0.003)
 
 
 def test_missing_and_corrupt_files_give_clear_errors(tmp_path, monkeypatch):
-    with pytest.raises(ValueError, match="unknown agent 'a2c'; shipped agents are"):
-        ballbeam_gym.agents.load("a2c")
     with pytest.raises(PolicyFileError, match=r"runs/nothing/policy\.npz is missing"):
-        ballbeam_gym.agents.load(path="runs/nothing/policy")
+        agents.load(path="runs/nothing/policy")
     shipped = tmp_path / "shipped"
-    shutil.copytree(ballbeam_gym.agents.SHIPPED_DIR, shipped)
-    monkeypatch.setattr(ballbeam_gym.agents, "SHIPPED_DIR", shipped)
-    (shipped / "sac.npz").write_bytes(b"not a zip file")
-    with pytest.raises(
-        PolicyFileError,
-        match=r"sac\.npz .* corrupt .*python -m ballbeam_gym.agents.train --algo sac",
-    ):
-        ballbeam_gym.agents.load("sac")
-    (shipped / "ppo.npz").unlink()
-    with pytest.raises(
-        PolicyFileError, match=r"ppo\.npz is missing\. Retrain it with .*--algo ppo"
-    ):
-        ballbeam_gym.agents.load("ppo")
+    shutil.copytree(families.SHIPPED_DIR, shipped)
+    monkeypatch.setattr(families, "SHIPPED_DIR", shipped)
+    (shipped / "sac" / "0.npz").write_bytes(b"not a zip file")
+    with pytest.raises(PolicyFileError, match=r"0\.npz .* corrupt .*--config sac --seeds 0"):
+        agents.load("sac@0")
+    meta = shipped / "ppo" / "0.json"
+    meta.write_text(json.dumps({**json.loads(meta.read_text()), "layers": 10**8}))
+    with pytest.raises(PolicyFileError, match=r"layers must be an integer in \[1, 64\]"):
+        agents.load("ppo@0")
 
 
-def test_learned_policy_validates_its_weights():
-    with pytest.raises(ValueError, match="do not chain"):
-        LearnedPolicy(
-            [(np.zeros((4, 6)), np.zeros(4)), (np.zeros((1, 4)), np.zeros(1))],
-            "relu",
-            "tanh",
-            0.02,
-            12.0,
+# --- the policy and its interface ------------------------------------------------------------------
+@pytest.mark.parametrize("kind", sorted(SPECS))
+def test_batched_predict_equals_row_by_row(kind):
+    policy = _random_policy(SPECS[kind])
+    rng = np.random.default_rng(1)
+    n, steps = 3, 70
+    obs = rng.uniform([0.05, -0.2, -0.08, -1.0, 0.1], [0.35, 0.2, 0.08, 1.0, 0.3], (steps, n, 5))
+    starts = np.zeros((steps, n), dtype=bool)
+    starts[0] = True
+    starts[33, 1] = True  # a row that starts a new episode within a hold
+    state, rows = None, [None] * n
+    for k in range(steps):
+        u, state = policy.predict(obs[k], state=state, episode_start=starts[k])
+        for i in range(n):
+            ui, rows[i] = policy.predict(
+                obs[k, i], state=rows[i], episode_start=starts[k, i : i + 1]
+            )
+            assert_array_equal(ui, u[i])
+            assert_array_equal(rows[i][0], state[i])
+    assert policy.state_dict(state).keys() == set(policy.state_fields)
+
+
+@pytest.mark.parametrize("kind", sorted(SPECS))
+def test_training_env_computes_what_the_policy_runs(kind):
+    """The training env driven by the exported network gives the rollout's decisions, bit for bit."""
+    policy = _random_policy(SPECS[kind])
+    kwargs = dict(randomize_ball=True, target="random", randomize_motor=0.15, episode_seconds=1.0)
+    n = 3
+    env = DecisionVecEnv(SB3VecEnv.make(n, rig=RIG, frame_skip=1, **kwargs), policy.interface)
+    env.seed(5)
+    x = env.reset()
+    held, ended = [], np.zeros(n, dtype=bool)
+    for _ in range(50):  # one 1 s episode per row, or less when the ball leaves the beam
+        a = policy.network(x)
+        held.append(np.where(ended, np.nan, policy.interface.output(a, env._rows[:, 2])))
+        env.step_async(a.reshape(n, 1))
+        x, _, dones, _ = env.step_wait()
+        ended |= dones
+    assert ended.all()
+    for i, traj in enumerate(rollout_batch(policy, n, seed=5, rig=RIG, **kwargs)):
+        decisions = traj.diagnostics["y"][:-1:20]
+        assert_array_equal(decisions, np.array(held)[: len(decisions), i])
+
+
+def test_an_episode_that_ends_inside_a_hold_restarts_at_a_decision():
+    spec = AgentSpec(observation="last", previous_output=False)
+    full_tilt = AgentPolicy([(np.zeros((1, 5)), np.array([5.0]))], "identity", spec)  # +12 V
+    venv = SB3VecEnv.make(1, rig=RIG, frame_skip=1, x0=[0.2, 0.0, 0.0, 0.0])
+    env = DecisionVecEnv(venv, full_tilt.interface)
+    env.seed(0)
+    x = env.reset()
+    for _ in range(200):
+        env.step_async(full_tilt.network(x))
+        x, rewards, dones, infos = env.step_wait()
+        if dones.any():
+            break
+    assert dones[0] and infos[0]["end_step_ms"] < 20  # the ball ran off the beam within a hold
+    assert not infos[0]["TimeLimit.truncated"] and infos[0]["terminal_observation"].shape == (5,)
+    assert rewards[0] < -99.0  # the termination penalty in full
+    assert_array_equal(venv.venv.unwrapped.t, [0.0])  # a new episode, at its first decision
+    assert_allclose(x[:, 0], 0.0, atol=0.02)  # it starts at y_d
+
+
+def test_hold_must_divide_the_episode():
+    venv = SB3VecEnv.make(1, frame_skip=1, episode_seconds=1.01)
+    with pytest.raises(ValueError, match="whole number of the agent's"):
+        DecisionVecEnv(venv, AgentInterface(AgentSpec()))
+
+
+@pytest.mark.parametrize("name", ["residual-tsfadsc@0", "random"])
+def test_residual_correction_stays_within_its_bound(name):
+    if name == "random":
+        policy = _random_policy(SPECS["residual"], scale=5.0)  # saturating actions
+    else:
+        policy = agents.load(name)
+    bound = policy.spec.residual_bound_v
+    for traj in rollout_batch(policy, 2, options={"case": [1, 3]}, rig=RIG, episode_seconds=3.0):
+        y = traj.diagnostics["y"]
+        assert np.abs(y).max() <= bound + 1e-12
+        u_base = np.clip(traj.diagnostics["u_base"], -12.0, 12.0)
+        commanded = np.clip(u_base + y, -12.0, 12.0)
+        assert np.all(np.abs(commanded - u_base) <= bound + 1e-9)
+
+
+def test_zeroed_correction_is_its_base_controller():
+    residual = _zeroed(agents.load("residual-tsfadsc@0"))
+    kwargs = dict(options={"case": [1, 2, 3, 4]}, rig=RIG, seed=3, episode_seconds=4.0)
+    mine = rollout_batch(residual, 4, **kwargs)
+    base = rollout_batch(registry.make("tsfadsc"), 4, **kwargs)
+    for a, b in zip(mine, base, strict=True):
+        assert_array_equal(a.inputs, b.inputs)
+        assert_array_equal(a.states, b.states)
+        assert_array_equal(a.diagnostics["y"], 0.0)
+    single = rollout(residual, case=1, episode_seconds=0.5)
+    reference = rollout(registry.make("tsfadsc"), case=1, episode_seconds=0.5)
+    assert_allclose(single.inputs, reference.inputs, rtol=0, atol=1e-6)  # float path vs arrays
+
+
+@pytest.mark.parametrize("squash", ["tanh", "clip"])
+def test_files_round_trip(tmp_path, squash):
+    spec = SPECS["residual"] if squash == "tanh" else SPECS["plain"]
+    policy = _random_policy(spec, squash=squash)
+    policy.metadata.update(algo="sac", command="pytest")
+    policy.save(tmp_path / "p")
+    loaded = agents.load(path=tmp_path / "p")
+    assert loaded.spec == policy.spec and loaded.squash == squash
+    obs = np.random.default_rng(0).uniform(0, 0.3, (4, 5))
+    assert_allclose(loaded.predict(obs)[0], policy.predict(obs)[0], atol=1e-4)
+    meta = json.loads((tmp_path / "p.json").read_text())
+    meta["spec"]["action"] = "bang-bang"
+    (tmp_path / "p.json").write_text(json.dumps(meta))
+    with pytest.raises(PolicyFileError, match="unknown action 'bang-bang'"):
+        agents.load(path=tmp_path / "p")
+    (tmp_path / "p.npz").unlink()
+    with pytest.raises(PolicyFileError, match=r"p\.npz is missing"):
+        AgentPolicy.from_files(tmp_path / "p")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"action": "lowpass", "lowpass_alpha": 0.0}, "lowpass_alpha"),
+        ({"residual_base": "tsfadsc"}, "residual_bound_v"),
+        ({"residual_bound_v": 1.0}, "need a residual_base"),
+        ({"history": 10**8}, r"history must be an integer in \[0, 100\]"),
+        ({"history": True}, "history must be an integer"),
+        ({"agent_dt": 1e9}, "agent_dt must be at most 1.0 s"),
+        ({"agent_dt": True}, "agent_dt must be a finite control period"),
+    ],
+)
+def test_spec_checks_its_fields(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        AgentSpec(**kwargs)
+
+
+def test_a_residual_base_must_be_a_registered_policy_with_state_rows():
+    with pytest.raises(ValueError, match="no policy is registered as 'nope'"):
+        AgentInterface(AgentSpec(residual_base="nope", residual_bound_v=1.0))
+    assert AgentInterface(AgentSpec(residual_base="smc", residual_bound_v=1.0)).base is not None
+    with pytest.raises(ValueError, match="unknown spec field"):
+        AgentSpec.from_dict({"observation": "mean", "colour": "pink"})
+
+
+# --- the trainer -----------------------------------------------------------------------------------
+def _tiny_config(name):
+    cfg = load_config(name)
+    cfg["n_envs"] = 2
+    cfg["env_kwargs"]["episode_seconds"] = 1.0
+    kwargs = cfg["algo_kwargs"]
+    if cfg["algo"] == "ppo":
+        kwargs.update(n_steps=64, batch_size=64, n_epochs=1)
+    else:
+        kwargs.update(learning_starts=100, batch_size=32, buffer_size=2000, gradient_steps=1)
+    return cfg
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in CONFIG_DIR.glob("*.yml")))
+def test_short_training_run_of_each_config_exports_what_the_model_does(name, tmp_path):
+    cfg = _tiny_config(name)
+    stem = train_seed(cfg, 0, tmp_path / "run", timesteps=400, eval_freq=200, command="pytest")
+    for f in ("policy.npz", "policy.json", "final_model.zip", "best_model.zip", "evaluations.npz"):
+        assert (tmp_path / "run" / f).is_file(), f
+    policy = agents.load(path=stem)
+    meta = json.loads(stem.with_suffix(".json").read_text())
+    assert meta["timesteps"] == 400 and meta["command"] == "pytest" and meta["evaluations"] == 2
+    assert meta["config"]["agent"] == cfg["agent"] and meta["seed"] == 0
+    assert meta["budget_env_s"] == pytest.approx(400 * 0.02 + 2 * 8 * 1.0)
+    from ballbeam_gym.agents.train import _algorithm
+
+    model = _algorithm(cfg["algo"]).load(tmp_path / "run" / "best_model.zip", device="cpu")
+    x = np.random.default_rng(0).uniform(-1, 1, (16, policy.interface.input_size))
+    expected, _ = model.predict(x.astype(np.float32), deterministic=True)
+    assert_allclose(policy.network(x), np.clip(expected[:, 0], -1, 1), atol=1e-5)
+    again = export(model, policy.spec)
+    assert_allclose(again.network(x), policy.network(x), atol=1e-6)
+
+
+def test_every_config_is_valid_and_names_its_bar():
+    for path in CONFIG_DIR.glob("*.yml"):
+        cfg = load_config(path)
+        assert cfg["quality"] == ("rig" if cfg["rig"] else "plain")
+        if cfg["rig"]:
+            assert cfg["rig"]["noise"] is True and tuple(cfg["rig"]["delay_steps"]) == (0, 3)
+
+
+def test_a_seed_alone_and_in_a_family_train_the_same_weights(tmp_path):
+    cfg = _tiny_config("ppo")
+    stems = train(cfg, [3, 4], tmp_path / "two", timesteps=256, eval_freq=128)
+    alone = train_seed(cfg, 3, tmp_path / "alone", timesteps=256, eval_freq=128)
+    a, b = AgentPolicy.from_files(stems[3]), AgentPolicy.from_files(alone)
+    for (wa, ba), (wb, bb) in zip(a.weights, b.weights, strict=True):
+        assert_array_equal(wa, wb)
+        assert_array_equal(ba, bb)
+    assert not all(
+        np.array_equal(w3, w4)
+        for (w3, _), (w4, _) in zip(
+            a.weights, AgentPolicy.from_files(stems[4]).weights, strict=True
         )
-    with pytest.raises(ValueError, match="1 output"):
-        LearnedPolicy([(np.zeros((2, 5)), np.zeros(2))], "relu", "tanh", 0.02, 12.0)
+    )
+
+
+@pytest.mark.parametrize(
+    ("text", "seeds"),
+    [("0-4", [0, 1, 2, 3, 4]), ("3", [3]), ("0,2,7", [0, 2, 7]), ("1-2,2", [1, 2])],
+)
+def test_seed_lists(text, seeds):
+    assert parse_seeds(text) == seeds
+
+
+@pytest.mark.parametrize("text", ["", "a", "-1", "4-2", "0-1000", "1.5"])
+def test_bad_seed_lists_are_refused(text):
+    with pytest.raises(ValueError, match="seed"):
+        parse_seeds(text)
+
+
+def test_shipping_refuses_a_worse_agent_and_an_unevaluated_one(tmp_path):
+    folder = tmp_path / "shipped"
+    shutil.copytree(families.SHIPPED_DIR / "sac", folder / "sac")
+    before = {p.name: p.read_bytes() for p in (folder / "sac").iterdir()}
+    bad = _random_policy(AgentSpec(observation="last", previous_output=False))
+    bad.metadata.update(evaluations=1, timesteps=1, eval_freq=1)
+    bad.save(tmp_path / "bad" / "policy")
+    with pytest.raises(ValueError, match=r"not shipped \(--force ships anyway\)"):
+        ship({0: tmp_path / "bad" / "policy"}, "sac", "plain", folder=folder)
+    never = _random_policy(AgentSpec(observation="last", previous_output=False))
+    never.metadata.update(evaluations=0, timesteps=100, eval_freq=25000)
+    never.save(tmp_path / "never" / "policy")
+    with pytest.raises(ValueError, match="never evaluated"):
+        ship({0: tmp_path / "never" / "policy"}, "sac", "plain", folder=folder, force=True)
+    assert {p.name: p.read_bytes() for p in (folder / "sac").iterdir()} == before
+
+
+@pytest.mark.parametrize("name", ["sac-rig@0", "residual-tsfadsc@0"])
+def test_shipped_rig_agents_meet_the_rig_bar(name):
+    quality = check(agents.load(name), "rig")
+    assert quality.holds, quality.summary()
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
-def test_full_training_reproduces_a_policy_that_balances(algo, tmp_path):
-    stem = train(algo, None, 0, tmp_path / algo, progress_bar=False)
-    policy = ballbeam_gym.agents.load(path=stem)
-    assert bar_holds(rollout(policy, case=1))["holds"]
+@pytest.mark.parametrize("name", ["ppo", "sac", "td3"])
+def test_full_training_reproduces_a_policy_that_balances(name, tmp_path):
+    stem = train_seed(load_config(name), 0, tmp_path / name)
+    assert band_holds(rollout(agents.load(path=stem), case=1))["holds"]

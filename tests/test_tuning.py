@@ -4,11 +4,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ballbeam_gym.controllers import CONTROLLERS
-from ballbeam_gym.controllers.space import build_kwargs, space_bounds
 
 from ballbeam_gym.lab.executors import ProcessExecutor
 from ballbeam_gym.lab.suites import TRAINING_BOX, get_suite
 from ballbeam_gym.lab.tuning import objective, tune, tuning_episodes
+from ballbeam_gym.space import build_kwargs, space_bounds
 
 optuna = pytest.importorskip("optuna")
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,9 +8,11 @@ below, policy specs by resolving them (:func:`resolve_specs`), the output folder
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -18,6 +20,7 @@ __all__ = [
     "add_executor_arguments",
     "add_output_arguments",
     "add_policy_arguments",
+    "command",
     "command_line",
     "count",
     "executor_from_args",
@@ -25,7 +28,6 @@ __all__ = [
     "positive_int",
     "resolve_specs",
     "results_folder",
-    "run_main",
 ]
 
 
@@ -69,9 +71,10 @@ def add_policy_arguments(parser: argparse.ArgumentParser, default: Sequence[str]
         nargs="+",
         default=None if default is None else list(default),
         metavar="SPEC",
-        help="policy specs, [LABEL=]TARGET[:key=value]...: a built-in name, module:attr, an SB3 "
-        ".zip (e.g. z=model.zip:frame_skip=20), an RL Zoo run folder, a ballbeam_gym.agents.train run, a "
-        "tuned .json (see ballbeam_gym.agents.resolve); default: every built-in policy",
+        help="policy specs, [LABEL=]TARGET[:key=value]...: a registered name (a family such as "
+        "sac-rig is all its seeds, sac-rig@3 one), module:attr, an SB3 .zip (e.g. "
+        "z=model.zip:frame_skip=20), an RL Zoo run folder, a training run's export, a tuned .json "
+        "(see ballbeam_gym.lab.resolve); default: every registered policy",
     )
 
 
@@ -98,7 +101,7 @@ _EXECUTORS: list[Any] = []
 def executor_from_args(
     args: argparse.Namespace, parser: argparse.ArgumentParser | None = None
 ) -> Any:
-    """The executor the arguments name (closed by :func:`run_main` when the script ends).
+    """The executor the arguments name (closed by :func:`command` when the script ends).
 
     A Ray address that does not answer stops the script with the parser's error when ``parser``
     is given.
@@ -118,13 +121,15 @@ def executor_from_args(
 def resolve_specs(parser: argparse.ArgumentParser, specs: Sequence[str]) -> list[Any]:
     """Resolve every spec now, so a bad one stops the script before any episode.
 
+    A registered family named whole (``sac-rig``) becomes all its seeds (``sac-rig@0``, ...).
+
     Returns:
-        The :class:`~ballbeam_gym.agents.resolve.ResolvedPolicy` objects, labels unique.
+        The :class:`~ballbeam_gym.lab.resolve.ResolvedPolicy` objects, labels unique.
     """
-    from ballbeam_gym.agents.resolve import resolve_policy
+    from .resolve import expand_families, resolve_policy
 
     resolved = []
-    for spec in specs:
+    for spec in expand_families(list(specs)):
         try:
             resolved.append(resolve_policy(spec))
         except (ValueError, ImportError) as err:
@@ -182,24 +187,40 @@ def _terminate(signum: int, frame: Any) -> None:
     raise SystemExit(128 + signum)
 
 
-def run_main(main: Callable[[], int]) -> int:
-    """Run a script's ``main`` so that SIGTERM unwinds like Ctrl-C.
+def command(main: Callable[..., int]) -> Callable[..., int]:
+    """A script's ``main`` that unwinds cleanly on SIGTERM and Ctrl-C, and closes its executors.
 
     On SIGTERM (or SIGINT) the script raises, its results folder discards the unfinished run and
-    the executor stops its workers; the previous results stay as they were.
+    the executor stops its workers; the previous results stay as they were. Console scripts and
+    ``scripts/*.py`` call the decorated ``main``; tests call it with an argument list.
     """
-    signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return main()
-    except KeyboardInterrupt:
-        print("interrupted; the previous results are unchanged", file=sys.stderr)
-        return 130
-    finally:
-        while _EXECUTORS:
-            _EXECUTORS.pop().close()
+
+    @functools.wraps(main)
+    def wrapped(*args: Any, **kwargs: Any) -> int:
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _terminate)
+        try:
+            return main(*args, **kwargs)
+        except KeyboardInterrupt:
+            print("interrupted; the previous results are unchanged", file=sys.stderr)
+            return 130
+        finally:
+            while _EXECUTORS:
+                _EXECUTORS.pop().close()
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+
+    return wrapped
 
 
-def command_line(argv: Sequence[str] | None, script: str) -> str:
-    """The command as it was typed (for provenance)."""
+def command_line(argv: Sequence[str] | None, command: str) -> str:
+    """The command as it was typed (for provenance): ``ballbeam-compare ...``, or ``python -m ...``.
+
+    Args:
+        argv: the arguments (None: ``sys.argv[1:]``).
+        command: the console script (``"ballbeam-compare"``) or ``"-m module"``.
+    """
     args = list(sys.argv[1:] if argv is None else argv)
-    return " ".join(["python", script, *args])
+    head = ["python", command] if command.startswith("-m ") else [command]
+    return " ".join([*head, *args])

@@ -178,7 +178,7 @@ def sweep(
     executor, so the rows do not depend on where they ran.
 
     Args:
-        specs: policy specs (:mod:`ballbeam_gym.agents.resolve`), each resolved in the worker that runs it.
+        specs: policy specs (:mod:`ballbeam_gym.lab.resolve`), each resolved in the worker that runs it.
         n: episodes.
         ranges: the ranges (default :class:`SweepRanges`).
         seed: seed of the draw and of the resets.

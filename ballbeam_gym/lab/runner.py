@@ -111,7 +111,7 @@ def run_episodes(
 
     Args:
         policy: anything with ``predict`` at the env's 1 ms period (a
-            :class:`~ballbeam_gym.agents.resolve.ResolvedPolicy`, a controller, an agent).
+            :class:`~ballbeam_gym.lab.resolve.ResolvedPolicy`, a controller, an agent).
         episodes: the episodes.
         success_rule: see :func:`~ballbeam_gym.lab.metrics.metrics`.
         record: keep the trajectories (all of the policy's state columns included).
@@ -215,7 +215,7 @@ def new_token() -> str:
 def _resolved(spec: str, token: str = "") -> Any:
     key = (spec, token)
     if key not in _POLICIES:
-        from ballbeam_gym.agents.resolve import resolve_policy
+        from .resolve import resolve_policy
 
         stale = [k for k in _POLICIES if k[1] != token]
         for k in stale:
@@ -246,7 +246,7 @@ def evaluate(
     """Run every policy on every suite.
 
     Args:
-        specs: policy specs (:mod:`ballbeam_gym.agents.resolve`), resolved in each worker.
+        specs: policy specs (:mod:`ballbeam_gym.lab.resolve`), resolved in each worker.
         suites: suites, or the names of published ones.
         executor: where the tasks run (default: this process).
         record: ``record(suite name) -> bool``: keep that suite's trajectories (default: none).

@@ -206,19 +206,19 @@ def gain_ablation(at_s: float = 2.0) -> dict[str, Any]:
         ``{"effective_gains", "settling": {variant: s}, "iae": {variant: m s}}`` for TSFADSC,
         DSC, DSC with all effective gains, and DSC with only k1 matched.
     """
-    from ballbeam_gym.controllers import DSC, TSFADSC
-
+    from . import registry
     from .metrics import BAND_M, metrics
     from .rollout import rollout
 
-    tsf = TSFADSC()
+    tsf = registry.make("tsfadsc")
+    dsc = registry.make("dsc")
     traj = rollout(tsf, case=1)
     k_eff = effective_gains(traj, at_s, tsf.k, tsf.boundary_layer)
     runs = {
         "tsfadsc": traj,
-        "dsc": rollout(DSC(), case=1),
-        "dsc, all four effective gains": rollout(DSC(k=k_eff), case=1),
-        "dsc, effective k1 only": rollout(DSC(k=(k_eff[0], *DSC().k[1:])), case=1),
+        "dsc": rollout(dsc, case=1),
+        "dsc, all four effective gains": rollout(registry.make("dsc", k=k_eff), case=1),
+        "dsc, effective k1 only": rollout(registry.make("dsc", k=(k_eff[0], *dsc.k[1:])), case=1),
     }
     m = {name: metrics(t, band=BAND_M) for name, t in runs.items()}
     return {

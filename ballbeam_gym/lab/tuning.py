@@ -1,6 +1,6 @@
 """Equal-budget tuning of the classical controllers on Optuna: fair baselines for the scorecard.
 
-A study tunes one controller's search space (its ``search_space``, :mod:`ballbeam_gym.controllers.space`) on
+A study tunes one controller's search space (its ``search_space``, :mod:`ballbeam_gym.space`) on
 the **tuning distribution**: episodes drawn from the box the shipped agents trained on
 (:data:`~ballbeam_gym.lab.suites.TRAINING_BOX`; x(0), ball, setpoint, and a force pulse of up to
 0.04 N in half the episodes), 20 s each, generator seed :data:`TUNING_SEED`. Every holdout
@@ -71,6 +71,7 @@ __all__ = [
     "open_study",
     "run_design",
     "study_identity",
+    "tunable_names",
     "tune",
     "tuning_episodes",
 ]
@@ -153,21 +154,35 @@ def controller_space(name: str) -> tuple[type, tuple[Any, ...]]:
     Raises:
         ValueError: for a name that is not a tunable controller.
     """
-    from ballbeam_gym.controllers import CONTROLLERS
+    from . import registry
 
-    cls = CONTROLLERS.get(name)
+    cls = registry.load(name) if name in registry.policies() else None
     space = getattr(cls, "search_space", None)
-    if cls is None or not space:
-        tunable = sorted(n for n, c in CONTROLLERS.items() if getattr(c, "search_space", None))
-        raise ValueError(f"{name!r} is not a tunable controller; valid are {tunable}")
+    if not (isinstance(cls, type) and space):
+        raise ValueError(f"{name!r} is not a tunable controller; valid are {tunable_names()}")
     return cls, space
+
+
+def tunable_names() -> list[str]:
+    """The registered policies with a search space: classes that declare ``search_space``."""
+    from . import registry
+
+    names = []
+    for name in registry.names():
+        try:
+            obj = registry.load(name)
+        except ImportError:
+            continue
+        if isinstance(obj, type) and getattr(obj, "search_space", None):
+            names.append(name)
+    return names
 
 
 def _evaluate(
     task: tuple[str, dict[str, Any], dict[str, Any], int, int, float],
 ) -> list[dict[str, Any]]:
     """One batch of one trial: plain arguments in, the episodes' metrics out."""
-    from ballbeam_gym.controllers.space import build_kwargs
+    from ballbeam_gym.space import build_kwargs
 
     name, fixed, values, first, count, seconds = task
     cls, space = controller_space(name)

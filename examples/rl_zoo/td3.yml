@@ -1,10 +1,11 @@
 # Stable-Baselines3 TD3 on BallBeam-v0: an RL Zoo hyperparameter file (one block per env id), read
 # unchanged by `python -m rl_zoo3.train --algo td3 --env BallBeam-v0 --gym-packages ballbeam_gym
-# --conf-file agents/hyperparams/td3.yml` and by `python -m ballbeam_gym.agents.train --algo td3`.
-# Only RL Zoo's keys: env_kwargs go to the env (RL Zoo: gym.make per env; ballbeam_gym.agents.train: the batched
-# BallBeamVectorEnv), env_wrapper wraps it, the rest go to TD3 (policy_kwargs to the policy).
+# --conf-file examples/rl_zoo/td3.yml`. It trains the design of agents/configs/td3.yml in RL Zoo
+# (the project's own trainer, python -m ballbeam_gym.agents.train, reads that config instead).
+# Only RL Zoo's keys: env_kwargs go to the env (gym.make per env), env_wrapper wraps it, the rest
+# go to the algorithm (policy_kwargs to the policy). The evaluation period is RL Zoo's --eval-freq.
 # A command-line --env-kwargs replaces the whole env_kwargs block in RL Zoo: do not pass one to train.
-# The evaluation period is the trainer's (ballbeam_gym.agents.train.EVAL_FREQ, RL Zoo's --eval-freq), not here.
+# The agent acts every 20 ms (frame_skip 20) and holds its voltage over the env's 1 ms steps.
 BallBeam-v0:
   n_timesteps: 300000
   policy: MlpPolicy

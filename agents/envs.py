@@ -1,13 +1,13 @@
-"""Training envs for the rig agents: decisions held over the 1 ms rig env, smoothness in the reward.
+"""The agents' training env: decisions held over the 1 ms env (rig or not), smoothness in the reward.
 
-:class:`RigHoldVecEnv` turns a 1 ms :class:`~ballbeam_gym.sb3.SB3VecEnv` (under the rig model:
-``SB3VecEnv.make(n, rig={"noise": True, "delay_steps": (0, 3)}, frame_skip=1, ...)``) into the env
-an agent deciding every 20 ms sees. It runs the agent's :class:`~ballbeam_gym.agents.rig_policy.RigInterface`
-(the code :class:`~ballbeam_gym.agents.rig_policy.RigPolicy` runs at inference): per 1 ms measurement
+:class:`DecisionVecEnv` turns a 1 ms :class:`~ballbeam_gym.sb3.SB3VecEnv` (the plant as it is, or
+under the rig model: ``SB3VecEnv.make(n, rig={"noise": True, "delay_steps": (0, 3)}, frame_skip=1,
+...)``) into the env an agent deciding every 20 ms sees. It runs the agent's :class:`~ballbeam_gym.agents.policy.AgentInterface`
+(the code :class:`~ballbeam_gym.agents.policy.AgentPolicy` runs at inference): per 1 ms measurement
 ``observe``; at a decision ``decision_input`` (the observation SB3 gets) and ``commit`` (SB3's
 action becomes the held output: direct, low-pass or incremental, or a residual's correction);
-the ``voltage`` goes to the env. So the policy trains on the 1 ms rig, sensor filters and delay
-line running between its decisions, and what it learned is what it runs.
+the ``voltage`` goes to the env. So the policy trains on the 1 ms plant (and the rig's sensor filters and delay
+line) running between its decisions, and what it learned is what it runs.
 
 **Reward per decision** (in the units of the 20 ms env's reward, so the env's weights mean what
 they mean there): the mean of the 1 ms rewards over the hold (the termination penalty counted in
@@ -31,9 +31,9 @@ with its own first decision at t = 0.
 
 Example:
     >>> from ballbeam_gym.sb3 import SB3VecEnv
-    >>> from ballbeam_gym.agents.rig_policy import RigInterface, RigSpec
+    >>> from ballbeam_gym.agents.policy import AgentInterface, AgentSpec
     >>> venv = SB3VecEnv.make(4, rig={"noise": True, "delay_steps": (0, 3)}, frame_skip=1)
-    >>> env = RigHoldVecEnv(venv, RigInterface(RigSpec(action="lowpass", lowpass_alpha=0.3)))
+    >>> env = DecisionVecEnv(venv, AgentInterface(AgentSpec(action="lowpass", lowpass_alpha=0.3)))
     >>> obs = env.reset()
 """
 
@@ -50,15 +50,15 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 from ballbeam_gym.integrator import DT_INTERNAL
 from ballbeam_gym.sb3 import SB3VecEnv
 
-from .rig_policy import RigInterface
+from .policy import AgentInterface
 
-__all__ = ["RigHoldVecEnv"]
+__all__ = ["DecisionVecEnv"]
 
 #: Bound of the observation box SB3 sees (informational: features are O(1)).
 _OBS_BOUND = 10.0
 
 
-class RigHoldVecEnv(VecEnv):
+class DecisionVecEnv(VecEnv):
     """A 1 ms :class:`SB3VecEnv` seen by an agent that decides every ``interface.hold`` steps.
 
     Args:
@@ -81,7 +81,7 @@ class RigHoldVecEnv(VecEnv):
     def __init__(
         self,
         venv: SB3VecEnv,
-        interface: RigInterface,
+        interface: AgentInterface,
         rate_l1: float = 0.0,
         rate_l2: float = 0.0,
         output_l2: float = 0.0,

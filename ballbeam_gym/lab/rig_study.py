@@ -1,52 +1,98 @@
-"""The learned policies on the rig beside the classical controllers: scorecard and smoothness.
+"""The learned policies on the rig beside the classical controllers: smoothness and holdout by group.
 
-    python -m ballbeam_gym.agents.rig_report --out results/rig          # every default policy, with the holdout
-    python -m ballbeam_gym.agents.rig_report --out /tmp/r --no-holdout --policy tsfadsc sac-rig
-
-Runs each policy (any policy spec, :mod:`ballbeam_gym.agents.resolve`) with the project's evaluation
-(:func:`ballbeam_gym.lab.runner.evaluate`, on the local process pool or Ray) on the ``paper``
-suite (simulation and the default rig model), on two variants of its rig episodes,
-``paper-noise`` (the rig's position noise on) and ``paper-consistent`` (the power-consistent plant
-under the default rig: the plant mismatch every controller designed on (7) meets), and on the
-``holdout`` suite (its rig-with-noise and motor-mismatch episodes included). Writes into
-``--out`` (a :class:`~ballbeam_gym.lab.outputs.ResultsFolder`): ``scorecard.md`` /
-``scorecard.csv`` / ``pairs.csv`` (:mod:`ballbeam_gym.lab.scorecard`: success with Wilson
-intervals, settling, TV, power above 10 Hz, paired tests), ``smoothness.md`` / ``smoothness.csv``
-(per case: the bar of :mod:`ballbeam_gym.agents.rig_quality`, TV, ∫u² dt, the beam's rate after settling) and
-``holdout.md`` (success by episode group). :func:`rig_study` is the same as a function, which
-``scripts/report.py`` runs for its section on the learned policies.
+:func:`rig_study` runs each policy (any policy spec, :mod:`ballbeam_gym.lab.resolve`) with the
+project's evaluation (:func:`ballbeam_gym.lab.runner.evaluate`, on the local process pool or Ray)
+on the ``paper`` suite (simulation and the default rig model), on two variants of its rig
+episodes, ``paper-noise`` (the rig's position noise on) and ``paper-consistent`` (the
+power-consistent plant under the default rig: the plant mismatch every controller designed on
+(7) meets), and on the ``holdout`` suite (its rig-with-noise and motor-mismatch episodes
+included). Its tables: per case, the smoothness bars below (:func:`bar_checks`), TV, ∫u² dt,
+the beam's rate after settling; and success by holdout group. ``ballbeam-report`` renders it as
+its section on the learned policies.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from ballbeam_gym.lab.cli import (
-    add_executor_arguments,
-    add_output_arguments,
-    command_line,
-    executor_from_args,
-    resolve_specs,
-    results_folder,
-    run_main,
-)
 from ballbeam_gym.lab.metrics import BAND_M, metrics
-from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.runner import EpisodeResult, evaluate, run_episodes
-from ballbeam_gym.lab.scorecard import paired_tests, scorecard_rows, write_scorecard
 from ballbeam_gym.lab.stats import success_interval
 from ballbeam_gym.lab.suites import Suite, get_suite
 
-from .quality import bar_holds
-from .rig_quality import BEAM_RATE_BAR_RAD_S, ENERGY_FACTOR, TV_BAR_V_PER_S, bar_checks
+__all__ = [
+    "BEAM_RATE_BAR_RAD_S",
+    "ENERGY_FACTOR",
+    "SMOOTHNESS_COLUMNS",
+    "TV_BAR_V_PER_S",
+    "RigStudy",
+    "band_holds",
+    "bar_checks",
+    "paper_variants",
+    "rig_study",
+]
 
-__all__ = ["SMOOTHNESS_COLUMNS", "RigStudy", "main", "paper_variants", "rig_study"]
+#: The rig study's smoothness bars (also the agents' ``rig`` quality bar, :mod:`ballbeam_gym.agents.quality`).
+#: The largest voltage total variation of the classical controllers in case 1 under the default
+#: rig (SMC's; V/s).
+TV_BAR_V_PER_S = 38.0
+#: ∫u² dt with the rig's noise on, at most this times TSFADSC's in the same case.
+ENERGY_FACTOR = 1.5
+#: The beam's angular velocity after settling with the noise on, RMS (rad/s).
+BEAM_RATE_BAR_RAD_S = 0.1
+
+
+def band_holds(traj: Any, from_s: float = 8.0, band: float = BAND_M) -> dict[str, Any]:
+    """Whether one trajectory stays in the band from ``from_s`` on, never on a stop, to its end.
+
+    Returns:
+        ``{"holds", "max_error_after_m", "time_on_stop_s", "terminated"}``.
+    """
+    after = traj.time >= from_s
+    worst = float(np.max(np.abs(traj.error[after]))) if after.any() else float("inf")
+    on_stop = float(np.sum(np.diff(traj.time)[traj.beam_on_stop[1:]]))
+    holds = bool(traj.truncated and not traj.terminated and worst <= band and on_stop == 0.0)
+    return {
+        "holds": holds,
+        "max_error_after_m": worst,
+        "time_on_stop_s": on_stop,
+        "terminated": traj.terminated,
+    }
+
+
+def bar_checks(
+    noise: bool,
+    band: bool,
+    voltage_tv_per_s: float,
+    control_energy: float,
+    beam_rate_settled_rms: float,
+    reference_energy: float,
+) -> dict[str, bool]:
+    """The bar's checks for one case in one setting.
+
+    Args:
+        noise: the rig's position noise on (the ``"noise"`` setting) or off (``"rig"``).
+        band: the ball in the band from the settling time on, never on a stop, no early end.
+        voltage_tv_per_s: the voltage's total variation per second (V/s).
+        control_energy: ∫u² dt (V² s).
+        beam_rate_settled_rms: the beam's angular velocity after settling, RMS (rad/s).
+        reference_energy: TSFADSC's ∫u² dt in the same case with the noise on (V² s).
+
+    Returns:
+        ``{"band", "tv"}`` with the noise off, ``{"band", "energy", "beam_rate"}`` with it on.
+    """
+    if not noise:
+        return {"band": bool(band), "tv": bool(voltage_tv_per_s <= TV_BAR_V_PER_S)}
+    return {
+        "band": bool(band),
+        "energy": bool(control_energy <= ENERGY_FACTOR * reference_energy),
+        "beam_rate": bool(beam_rate_settled_rms <= BEAM_RATE_BAR_RAD_S),
+    }
+
 
 DEFAULT_POLICIES = (
     "tsfadsc", "smc", "lqr", "nmpc", "sac", "td3", "ppo", "sac-rig", "residual-tsfadsc",
@@ -94,7 +140,7 @@ def _smoothness(
         assert traj is not None
         settled = 18.0 if e.case == 4 else 8.0
         after = traj.time >= settled
-        bar = bar_holds(traj, from_s=settled)
+        bar = band_holds(traj, from_s=settled)
         m = metrics(traj, band=BAND_M)
         rows.append({
             "policy": label, "setting": setting, "case": e.case, "holds_band": bar["holds"],
@@ -115,7 +161,7 @@ def _successes(results: Sequence[EpisodeResult]) -> tuple[int, int]:
 
 
 def row_checks(row: Mapping[str, Any], reference: Mapping[int, float]) -> dict[str, bool]:
-    """The bar's checks (:func:`ballbeam_gym.agents.rig_quality.bar_checks`) of one smoothness row.
+    """The bar's checks (:func:`bar_checks`) of one smoothness row.
 
     The ``"consistent"`` setting has no bar of its own: only its band is checked.
 
@@ -329,9 +375,9 @@ def rig_study(
         if r["policy"] == labels.get("tsfadsc") and r["setting"] == "noise"
     }
     if not reference:
-        from ballbeam_gym.controllers import TSFADSC
+        from . import registry
 
-        noisy = run_episodes(TSFADSC(), suites["paper-noise"].episodes, record=True)
+        noisy = run_episodes(registry.make("tsfadsc"), suites["paper-noise"].episodes, record=True)
         reference = {
             r["case"]: r["control_energy"]
             for r in _smoothness("tsfadsc", suites["paper-noise"], noisy, "noise")
@@ -342,64 +388,3 @@ def rig_study(
         holdout_md = _render_holdout(per_policy, suites["holdout"], level)
     smoothness_md = _render_smoothness(smooth, reference, level)
     return RigStudy(labels, suites, results, smooth, smoothness_md, holdout_md, reference)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
-    parser = argparse.ArgumentParser(
-        prog="python -m ballbeam_gym.agents.rig_report", description=__doc__.split("\n\n")[0]
-    )
-    parser.add_argument("--policy", nargs="+", default=list(DEFAULT_POLICIES), help="policy specs")
-    parser.add_argument("--no-holdout", action="store_true", help="skip the holdout suite")
-    add_executor_arguments(parser)
-    add_output_arguments(parser, "rig-report")
-    args = parser.parse_args(argv)
-    folder = results_folder(
-        parser,
-        args,
-        "rig-report",
-        (
-            "scorecard.csv",
-            "scorecard.md",
-            "pairs.csv",
-            "smoothness.csv",
-            "smoothness.md",
-            "holdout.md",
-        ),
-    )
-    resolved = resolve_specs(parser, args.policy)  # every spec checked before any episode
-    labels = {p.spec: p.label for p in resolved}
-    start = time.perf_counter()
-    study = rig_study(
-        list(labels), labels, holdout=not args.no_holdout, executor=executor_from_args(args, parser)
-    )
-    classical = [p.label for p in resolved if p.kind == "tuned" or "controller" in p.provenance]
-    learned = [p.label for p in resolved if p.label not in classical]
-    verdicts = study.verdicts(learned, classical)
-    names = {label: label for label in labels.values()}
-    rows = scorecard_rows(study.results, study.suites, names)
-    pairs = paired_tests(study.results, study.suites, names)
-    command = command_line(argv, "-m ballbeam_gym.agents.rig_report")
-    with folder as tmp:
-        write_scorecard(rows, pairs, study.suites, tmp, header=f"Generated by `{command}`.")
-        write_csv(study.smoothness, tmp / "smoothness.csv", SMOOTHNESS_COLUMNS)
-        (tmp / "smoothness.md").write_text(
-            f"Generated by `{command}`.\n\n{verdicts}\n\n{study.smoothness_md}"
-        )
-        if study.holdout_md:
-            (tmp / "holdout.md").write_text(f"Generated by `{command}`.\n\n{study.holdout_md}")
-        folder.record.update(
-            command=command,
-            policies=labels,
-            suites={name: suite.version for name, suite in study.suites.items()},
-            seconds=round(time.perf_counter() - start, 1),
-        )
-    print(
-        f"wrote {args.out}/scorecard.md, smoothness.md"
-        + ("" if args.no_holdout else ", holdout.md")
-    )
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(run_main(main))

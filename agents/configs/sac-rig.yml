@@ -1,18 +1,19 @@
-# sac-rig: SAC on the 1 ms rig model (python -m ballbeam_gym.agents.rig_train --config sac-rig), this project's
-# own format (see agents/rig_train.py). The agent decides every 20 ms; its output is held over the
+# sac-rig: SAC on the 1 ms rig model (python -m ballbeam_gym.agents.train --config sac-rig), the format is
+# documented in ballbeam_gym/agents/train.py. The agent decides every 20 ms; its output is held over the
 # 1 ms env under the rig (ADC, encoder, velocity filters, PWM, position noise, 0-3 ms of delay).
 algo: sac
 n_timesteps: 300000          # decisions (20 ms each), summed over the envs
 n_envs: 16
 eval_freq: 25000
-agent:                       # ballbeam_gym.agents.rig_policy.RigSpec: what travels with the policy
+quality: rig                 # the bar of ballbeam_gym.agents.quality that --ship applies
+agent:                       # ballbeam_gym.agents.policy.AgentSpec: what travels with the policy
   observation: mean          # features of the mean of the 20 measurements since the last decision
   history: 2                 # and of the two windows before
   error_integral: true       # the tracking error's integral (integral action: no offset)
   previous_output: true      # the voltage it holds now
   action: lowpass            # u = u_prev + 0.5 (a u_max - u_prev) per decision (0.3 was too slow
   lowpass_alpha: 0.5         # to catch case 2's ball, 2 cm from the end on a tilted beam)
-objective:                   # ballbeam_gym.agents.smooth.RigHoldVecEnv
+objective:                   # ballbeam_gym.agents.envs.DecisionVecEnv
   rate_l1: 0.5               # per decision, 0.5 |du| / u_max: prices the voltage's total variation
 rig:
   noise: true                # 0.5 mm rms on the ball position

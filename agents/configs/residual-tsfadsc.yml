@@ -1,12 +1,13 @@
 # residual-tsfadsc: SAC learning a bounded correction to TSFADSC's voltage on the 1 ms rig model
-# (python -m ballbeam_gym.agents.rig_train --config residual-tsfadsc), this project's own format (see
-# agents/rig_train.py). TSFADSC runs on every 1 ms measurement with its default design (Table I);
+# (python -m ballbeam_gym.agents.train --config residual-tsfadsc), the format is documented in
+# ballbeam_gym/agents/train.py. TSFADSC runs on every 1 ms measurement with its default design (Table I);
 # the agent decides every 20 ms a correction y, |y| <= 2 V, held in between: u = clip(u_TSFADSC + y).
 algo: sac
 n_timesteps: 300000          # decisions (20 ms each), summed over the envs
 n_envs: 16
 eval_freq: 25000
-agent:                       # ballbeam_gym.agents.rig_policy.RigSpec: what travels with the policy
+quality: rig                 # the bar of ballbeam_gym.agents.quality that --ship applies
+agent:                       # ballbeam_gym.agents.policy.AgentSpec: what travels with the policy
   observation: mean          # features of the mean of the 20 measurements since the last decision
   history: 1                 # and of the window before
   error_integral: true       # the tracking error's integral (without it the correction's bias
@@ -16,7 +17,7 @@ agent:                       # ballbeam_gym.agents.rig_policy.RigSpec: what trav
   lowpass_alpha: 0.5
   residual_base: tsfadsc
   residual_bound_v: 2.0
-objective:                   # ballbeam_gym.agents.smooth.RigHoldVecEnv
+objective:                   # ballbeam_gym.agents.envs.DecisionVecEnv
   rate_l1: 0.5               # per decision, 0.5 |dy| / 2 V
   output_l2: 0.05            # and 0.05 (y / 2 V)^2: no correction where it gains nothing
 rig:

@@ -1,23 +1,26 @@
 """Policy specs: one resolver that turns a string into a policy with Stable-Baselines3's ``predict``.
 
-Every front end (``scripts/compare.py``, ``scripts/sweep.py``, ``scripts/tune.py``) and the Python
-API name policies the same way. A spec is ``[LABEL=]TARGET[:key=value]...``:
+Every front end (``ballbeam-compare``, ``ballbeam-sweep``, ``ballbeam-tune``, ...) and the
+Python API name policies the same way. A spec is ``[LABEL=]TARGET[:key=value]...``:
 
-* a built-in name: a classical controller (``dsc``, ``tsfadsc``, ``smc``, ``lqr``, ``nmpc``)
-  with its default design, a shipped agent (``sac``, ...), a tuned configuration
-  (``smc-tuned``, ...); options are constructor arguments: ``smc:pole=4``;
+* a **registered name** (:mod:`ballbeam_gym.lab.registry`): a classical controller (``dsc``,
+  ``tsfadsc``, ``smc``, ``lqr``, ``nmpc``) with its default design, a tuned configuration
+  (``smc-tuned``, ...), any third-party package's policy; options are constructor arguments:
+  ``smc:pole=4``. A family of trained seeds is named one seed at a time, ``sac-rig@3``; the
+  scripts expand a bare family name (``sac-rig``) into all its seeds (:func:`expand_families`);
 * ``module:attr``: an object with ``predict`` (used as it is), or a class or factory called
   with ``dt=`` and the options;
-* ``path/model.zip``: a Stable-Baselines3 model of any algorithm; options ``frame_skip`` (its
-  control period in ms, default 1, or what its run folder records), ``obs`` (``raw`` or
-  ``features``: see :data:`RAW`), ``algo`` (for loading; read from the zip by default),
-  ``vecnormalize`` (the path of a ``vecnormalize.pkl``);
+* ``path/model.zip``: a Stable-Baselines3 model of any algorithm, fed what it was trained on
+  (:func:`_sb3_zip`): options ``frame_skip`` (its control period in ms: required unless this
+  project's trainer or an RL Zoo folder around the zip records it), ``obs`` (``raw`` or
+  ``features``, when its observation space does not tell), ``algo`` (for loading; read from the
+  zip by default), ``vecnormalize`` (the path of a ``vecnormalize.pkl``);
 * an RL Zoo run folder, ``logs/<algo>/<env>_<n>``: its model, the env kwargs (``frame_skip``) of
-  its ``args.yml`` and ``config.yml``, its ``vecnormalize.pkl`` when present; option
-  ``model=last`` (default, as RL Zoo's ``enjoy``) or ``best``;
-* an ``ballbeam_gym.agents.train`` run folder or export stem (``runs/sac``, ``runs/sac/policy``): the exported
-  ``policy.npz`` / ``policy.json``;
-* ``path/tuned.json``: a tuned controller configuration (see :mod:`ballbeam_gym.controllers.tuned`).
+  its ``args.yml`` and ``config.yml``, its ``env_wrapper``, its ``vecnormalize.pkl`` when
+  present; option ``model=last`` (default, as RL Zoo's ``enjoy``) or ``best``;
+* a **policy file** that a registered loader reads (:data:`~ballbeam_gym.lab.registry.FILE_GROUP`):
+  a training run's export (``runs/x/0``, ``runs/x/0/policy``), a tuned configuration
+  (``path/tuned.json``).
 
 ``LABEL`` names the row in tables (default: the target's name). Values are Python literals
 (``pole=4``, ``k=(0.5,1,30,30)``) or plain strings. Every spec is checked before any episode runs:
@@ -53,11 +56,12 @@ __all__ = [
     "PolicySpecError",
     "ResolvedPolicy",
     "builtin_names",
+    "expand_families",
     "parse_spec",
     "resolve_policy",
 ]
 
-_LABEL = re.compile(r"^([A-Za-z0-9_][A-Za-z0-9_.+-]*)=(.+)$")
+_LABEL = re.compile(r"^([A-Za-z0-9_][A-Za-z0-9_.+@-]*)=(.+)$")
 _OPTION = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)=(.*)$")
 _MODULE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
 _PROBE_OBS = np.array([0.3, 0.0, 0.0, 0.0, 0.2], dtype=np.float32)
@@ -200,7 +204,9 @@ class ResolvedPolicy:
     Attributes:
         label: the row's name.
         spec: the spec it was built from.
-        kind: ``"builtin"``, ``"object"``, ``"sb3"``, ``"zoo"``, ``"export"`` or ``"tuned"``.
+        kind: ``"builtin"`` (a registered policy), ``"tuned"`` (a registered tuned
+            configuration), ``"agent"`` (a family's seed), ``"object"``, ``"sb3"``, ``"zoo"``, or
+            the name of the registered file loader (``"agent-export"``, ``"tuned-configuration"``).
         policy: the object with ``predict``.
         batched: whether ``predict`` takes a batch ``(n, 5)``; if not, the evaluation layer runs
             it one observation at a time.
@@ -213,6 +219,11 @@ class ResolvedPolicy:
     policy: Any
     batched: bool
     provenance: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def family(self) -> str | None:
+        """The family of trained seeds it belongs to (``sac-rig`` for ``sac-rig@3``), or None."""
+        return self.provenance.get("family")
 
     @property
     def name(self) -> str:
@@ -239,41 +250,62 @@ class ResolvedPolicy:
 
 # --- the kinds of target ---------------------------------------------------------------------------
 def builtin_names() -> list[str]:
-    """Every built-in name: the classical controllers, the shipped agents, the tuned configurations."""
-    from ballbeam_gym.controllers import CONTROLLERS
-    from ballbeam_gym.controllers.tuned import tuned_names
+    """Every registered name (:mod:`ballbeam_gym.lab.registry`): controllers, tuned, agent families."""
+    from . import registry
 
-    from . import available
-
-    return [*CONTROLLERS, *available(), *tuned_names()]
+    return registry.names()
 
 
 def _fail(spec: ParsedSpec, message: str) -> PolicySpecError:
     return PolicySpecError(f"policy spec {spec.text!r}: {message}")
 
 
+_MEMBER = re.compile(r"^(.+)@(\d+)$")
+
+
 def _builtin(spec: ParsedSpec, dt: float) -> tuple[Any, str, dict[str, Any]] | None:
-    from ballbeam_gym.controllers import CONTROLLERS
-    from ballbeam_gym.controllers.tuned import load_tuned, tuned_names
+    """A registered name (``tsfadsc``, ``smc-tuned``), or a family's member (``sac-rig@3``)."""
+    from . import registry
 
-    from . import available, load
-
-    name = spec.target
-    if name in CONTROLLERS:
-        try:
-            return CONTROLLERS[name](dt=dt, **spec.options), "builtin", {"controller": name}
-        except TypeError as err:
-            raise _fail(spec, f"bad option for {name}: {err}") from None
-        except (ValueError, ImportError) as err:
-            raise _fail(spec, str(err)) from None
-    if name in available():
-        if spec.options:
-            raise _fail(spec, f"a shipped agent takes no options, got {sorted(spec.options)}")
-        return load(name, dt=dt), "builtin", {"agent": name}
-    if name in tuned_names():
-        controller, info = load_tuned(name, dt=dt, **spec.options)
-        return controller, "tuned", info
-    return None
+    match = _MEMBER.match(spec.target)
+    name, seed = (match.group(1), int(match.group(2))) if match else (spec.target, None)
+    registered = registry.policies()
+    if name not in registered:
+        return None
+    entry = registered[name]
+    try:
+        obj = registry.load(name)
+    except ImportError as err:
+        raise _fail(
+            spec, f"{name} ({entry.value}, from {entry.distribution}) cannot be imported: {err}"
+        ) from None
+    seeds = getattr(obj, "seeds", None)
+    if seeds is not None and seed is None:
+        raise _fail(
+            spec,
+            f"{name} is a family of {len(tuple(seeds))} training seeds {tuple(seeds)}; name one "
+            f"as {name}@SEED (the scripts expand a family into its seeds themselves)",
+        )
+    try:
+        policy = registry.make(name, dt=dt, seed=seed, **spec.options)
+    except TypeError as err:
+        raise _fail(spec, f"bad option for {name}: {err}") from None
+    except (ValueError, ImportError) as err:
+        raise _fail(spec, str(err)) from None
+    info: dict[str, Any] = {
+        "name": name,
+        "entry_point": entry.value,
+        "distribution": entry.distribution,
+    }
+    if seed is not None:
+        info.update(family=name, seed=seed)
+    provenance = getattr(obj, "provenance", None)
+    if callable(provenance) and seed is not None:
+        info["provenance"] = provenance(seed)
+    elif isinstance(provenance, dict):
+        info["provenance"] = provenance
+    kind = "agent" if seed is not None else ("tuned" if isinstance(provenance, dict) else "builtin")
+    return policy, kind, info
 
 
 def _import(spec: ParsedSpec, dt: float) -> tuple[Any, str, dict[str, Any]]:
@@ -624,48 +656,54 @@ def _zoo(spec: ParsedSpec, folder: Path, dt: float) -> tuple[Any, dict[str, Any]
     return policy, {**zip_info, "zoo_folder": str(folder), **info}
 
 
-def _export(spec: ParsedSpec, stem: Path, dt: float) -> tuple[Any, dict[str, Any]]:
-    from .policy import PolicyFileError
-    from .rig_policy import load_policy_files
+def _registered_file(
+    spec: ParsedSpec, path: Path, dt: float
+) -> tuple[Any, str, dict[str, Any]] | None:
+    """A policy file one of the registered loaders accepts (a tuned JSON, an agent's export)."""
+    from . import registry
 
-    if spec.options:
-        raise _fail(spec, f"an exported policy takes no options, got {sorted(spec.options)}")
-    try:
-        return load_policy_files(stem, dt=dt), {"files": str(stem)}
-    except PolicyFileError as err:
-        raise _fail(spec, str(err)) from None
-    except ValueError as err:
-        raise _fail(spec, str(err)) from None
+    for name, loader in registry.file_loaders().items():
+        if not loader.accepts(path):
+            continue
+        try:
+            policy, info = loader.load(path, dt=dt, **spec.options)
+        except TypeError as err:
+            raise _fail(spec, f"bad option for {path}: {err}") from None
+        except ValueError as err:  # PolicyFileError included
+            raise _fail(spec, str(err)) from None
+        return policy, name, {"loader": name, **info}
+    return None
 
 
 def _path(spec: ParsedSpec, dt: float) -> tuple[Any, str, dict[str, Any]] | None:
     path = Path(spec.target)
-    stem_files = path.with_suffix(".npz").is_file() and path.with_suffix(".json").is_file()
+    found = (
+        _registered_file(spec, path, dt)
+        if path.exists() or path.with_suffix(".npz").exists()
+        else None
+    )
+    if found is not None:
+        return found
     if path.is_dir():
-        if (path / "policy.npz").is_file() and (path / "policy.json").is_file():
-            policy, info = _export(spec, path / "policy", dt)
-            return policy, "export", info
         if any((d / "config.yml").is_file() for d in path.iterdir() if d.is_dir()):
             policy, info = _zoo(spec, path, dt)
             return policy, "zoo", info
         raise _fail(
             spec,
-            f"{path} is a folder but neither an RL Zoo run (<env>/config.yml) nor a ballbeam_gym.agents.train "
-            "run (policy.npz and policy.json)",
+            f"{path} is a folder but neither an RL Zoo run (<env>/config.yml) nor a training run's "
+            "export (policy.npz and policy.json)",
         )
     if path.suffix == ".zip":
         if not path.is_file():
             raise _fail(spec, f"model file {path} does not exist")
         policy, info = _sb3_zip(spec, path, dt)
         return policy, "sb3", info
-    if path.suffix == ".json" and path.is_file() and not path.with_suffix(".npz").is_file():
-        from ballbeam_gym.controllers.tuned import load_tuned_file
-
-        controller, info = load_tuned_file(path, dt=dt, **spec.options)
-        return controller, "tuned", info
-    if stem_files or (path.suffix in (".npz", ".json") and path.is_file()):
-        policy, info = _export(spec, path.with_suffix(""), dt)
-        return policy, "export", info
+    if path.is_file():
+        raise _fail(
+            spec,
+            f"{path} is neither an SB3 .zip nor a file a registered loader reads "
+            "(a tuned configuration .json, an agent's .npz/.json)",
+        )
     if path.suffix in (".zip", ".json", ".npz", ".pkl") or "/" in spec.target:
         raise _fail(spec, f"file or folder {path} does not exist")
     return None
@@ -745,3 +783,32 @@ def resolve_policy(spec: str | ParsedSpec, dt: float = 0.001) -> ResolvedPolicy:
     policy, kind, info = found
     batched = _probe(parsed, policy)
     return ResolvedPolicy(parsed.label, parsed.text, kind, policy, batched, info)
+
+
+def expand_families(specs: list[str]) -> list[str]:
+    """Every spec that names a registered family whole (``sac-rig``, ``x=sac-rig``) as its seeds.
+
+    ``sac-rig`` becomes ``sac-rig@0=sac-rig@0``, ... (label and member alike); other specs are
+    kept as they are.
+    """
+    from . import registry
+
+    out: list[str] = []
+    for text in specs:
+        try:
+            parsed = parse_spec(text)
+        except PolicySpecError:
+            out.append(text)
+            continue
+        seeds = None
+        if parsed.target in registry.policies():
+            try:
+                seeds = registry.family_seeds(parsed.target)
+            except ImportError:
+                seeds = None
+        if not seeds:
+            out.append(text)
+            continue
+        options = "".join(f":{k}={v!r}" for k, v in parsed.options.items())
+        out += [f"{parsed.label}@{s}={parsed.target}@{s}{options}" for s in seeds]
+    return out
