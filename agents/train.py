@@ -322,6 +322,16 @@ def train_seed(
     )
     if config.get("zero_init_output"):
         _zero_output(model)
+    if (
+        interface.spec.input_names
+        == AgentSpec(observation="last", previous_output=False).input_names
+    ):
+        # The zips saw the env's observation's features: say so for the resolver
+        # (ballbeam_gym.lab.resolve.TRAINING_ATTRIBUTE), which then feeds them raw observations.
+        model.ballbeam_training = {
+            "obs": "features",
+            "frame_skip": round(interface.spec.agent_dt * 1e3),
+        }
     load_before = os.getloadavg()[0]
     start, cpu_start = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar)

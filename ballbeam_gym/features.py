@@ -90,8 +90,8 @@ class FeatureWrapper(
 
     Observations become their features (a ``Box`` of :func:`feature_bounds`), and an action a in
     ``Box(-1, 1, (1,))`` drives the motor with ``volts(a, u_max)``. This is the ``env_wrapper`` of
-    the RL Zoo files ``agents/hyperparams/*.yml``, so that an RL Zoo run trains on what
-    ``python -m ballbeam_gym.agents.train`` trains on; :mod:`ballbeam_gym.agents.resolve` recognises it in a run's
+    RL Zoo files ``examples/rl_zoo/*.yml``, so that an RL Zoo run trains on what the plain agents
+    see (``agents/configs/{ppo,sac,td3}.yml``); :mod:`ballbeam_gym.lab.resolve` recognises it in a run's
     ``config.yml`` and feeds such a model features.
 
     Args:

@@ -200,15 +200,12 @@ class TunedFiles:
 
     @staticmethod
     def accepts(path: str | Path) -> bool:
-        """Whether ``path`` is a JSON file with a tuned configuration's ``controller`` field."""
+        """Whether ``path`` is a ``.json`` file alone (an agent's has its ``.npz`` beside it).
+
+        Whatever is wrong inside it, :meth:`load` names.
+        """
         path = Path(path)
-        if path.suffix != ".json" or not path.is_file() or path.with_suffix(".npz").is_file():
-            return False
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-            return True  # a .json alone is a configuration's; the loader names what is wrong
-        return isinstance(data, dict) and "controller" in data
+        return path.suffix == ".json" and path.is_file() and not path.with_suffix(".npz").is_file()
 
     @staticmethod
     def load(path: str | Path, dt: float = 0.001, **overrides: Any) -> tuple[Any, dict[str, Any]]:

@@ -11,9 +11,6 @@ the stops.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
 from ballbeam_gym.controllers import TSFADSC

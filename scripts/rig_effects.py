@@ -11,15 +11,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import ballbeam_gym.agents
 import gymnasium as gym
 from tqdm import tqdm
 
 from ballbeam_gym.lab.metrics import BAND_M, metrics
+from ballbeam_gym.lab.resolve import resolve_policy
 from ballbeam_gym.lab.rollout import rollout
 from ballbeam_gym.wrappers import RigWrapper
 
@@ -59,9 +56,7 @@ def main(argv: list[str] | None = None) -> int:
                 env = RigWrapper(env)
             elif change is not None:
                 env = RigWrapper(env, **{**IDEAL, **change})
-            m = metrics(
-                rollout(ballbeam_gym.agents.make_policy(name), env=env, seed=args.seed), band=BAND_M
-            )
+            m = metrics(rollout(resolve_policy(name), env=env, seed=args.seed), band=BAND_M)
             settle = (
                 "never" if m["settling_time_s"] == float("inf") else f"{m['settling_time_s']:.2f} s"
             )

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ballbeam_gym.agents.resolve import resolve_policy
 from ballbeam_gym.controllers import LQR, TSFADSC
 from ballbeam_gym.controllers.tuned import write_tuned
 
@@ -29,6 +28,7 @@ from ballbeam_gym.lab.metrics import (
     total_variation_rate,
 )
 from ballbeam_gym.lab.outputs import MARKER, RECORD
+from ballbeam_gym.lab.resolve import resolve_policy
 from ballbeam_gym.lab.rollout import Trajectory, rollout, rollout_batch
 from ballbeam_gym.lab.scorecard import SCORECARD_COLUMNS
 from ballbeam_gym.lab.suites import Episode, get_suite

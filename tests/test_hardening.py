@@ -14,8 +14,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
-from ballbeam_gym.agents.policy import LearnedPolicy, PolicyFileError
-from ballbeam_gym.agents.train import HYPERPARAMS_DIR, load_hyperparams
+from ballbeam_gym.agents.policy import AgentPolicy, AgentSpec, PolicyFileError
+from ballbeam_gym.agents.train import CONFIG_DIR, load_config
 from ballbeam_gym.controllers import DSC, LQR, SMC, TSFADSC
 from numpy.testing import assert_array_equal
 
@@ -181,7 +181,7 @@ POLICIES = {
     "tsfadsc": TSFADSC,
     "smc": SMC,
     "lqr": LQR,
-    "sac": lambda: ballbeam_gym.agents.load("sac"),
+    "sac": lambda: ballbeam_gym.agents.load("sac@0"),
 }
 
 
@@ -290,7 +290,7 @@ def test_a_period_the_agent_cannot_hold_blames_dt_not_the_files(dt):
     with pytest.raises(
         ValueError, match=rf"dt = {dt} s .* must divide the agent's control period 0\.02 s"
     ) as err:
-        ballbeam_gym.agents.load("sac", dt=dt)
+        ballbeam_gym.agents.load("sac@0", dt=dt)
     assert not isinstance(err.value, PolicyFileError)
     assert "0.001, 0.002, 0.004, 0.005, 0.01, 0.02" in str(err.value)
 
@@ -298,7 +298,7 @@ def test_a_period_the_agent_cannot_hold_blames_dt_not_the_files(dt):
 @pytest.mark.parametrize("dt", ["0.02", -0.001, NAN, True, None])
 def test_a_dt_that_is_no_period_is_refused_by_name(dt):
     with pytest.raises(ValueError, match=r"^dt must be a finite control period > 0 s") as err:
-        ballbeam_gym.agents.load("sac", dt=dt)
+        ballbeam_gym.agents.load("sac@0", dt=dt)
     assert not isinstance(err.value, PolicyFileError)
 
 
@@ -306,53 +306,52 @@ def test_non_finite_weights_are_a_file_error_at_load(tmp_path):
     stem = tmp_path / "sac"
     for suffix in (".npz", ".json"):
         shutil.copyfile(
-            (ballbeam_gym.agents.SHIPPED_DIR / "sac").with_suffix(suffix), stem.with_suffix(suffix)
+            (ballbeam_gym.agents.SHIPPED_DIR / "sac" / "0").with_suffix(suffix),
+            stem.with_suffix(suffix),
         )
     with np.load(stem.with_suffix(".npz")) as data:
         arrays = {k: np.array(v) for k, v in data.items()}
     arrays["W1"][3, 7] = NAN
     np.savez(stem.with_suffix(".npz"), **arrays)
     with pytest.raises(
-        PolicyFileError, match=r"sac\.npz .* corrupt \(layer 1: W1 has 1 non-finite entries\)"
+        PolicyFileError, match=r"sac\.npz .* corrupt \(ValueError: layer 1 has non-finite weights\)"
     ):
         ballbeam_gym.agents.load(path=stem)
     assert json.loads(stem.with_suffix(".json").read_text())["layers"] == 3
 
 
 def test_the_constructor_refuses_non_finite_weights_and_names_agent_dt():
+    spec = AgentSpec(observation="last", previous_output=False)
     layer = (np.zeros((1, 5)), np.array([NAN]))
-    with pytest.raises(ValueError, match="layer 0: b0 has 1 non-finite entries"):
-        LearnedPolicy([layer], "relu", "tanh", 0.02, 12.0)
+    with pytest.raises(ValueError, match="layer 0 has non-finite weights"):
+        AgentPolicy([layer], "relu", spec)
     with pytest.raises(ValueError, match=r"^agent_dt must be"):
-        LearnedPolicy([(np.zeros((1, 5)), np.zeros(1))], "relu", "tanh", "0.02", 12.0)
+        AgentSpec(agent_dt="0.02")
 
 
-# --- training files: only RL Zoo's keys (item 1) ------------------------------------------------
-def _block(tmp_path, **extra):
-    hp = yaml.safe_load((HYPERPARAMS_DIR / "sac.yml").read_text())["BallBeam-v0"]
+# --- training configs: only the trainer's keys (item 1) -----------------------------------------
+def _config(tmp_path, **extra):
+    data = {**yaml.safe_load((CONFIG_DIR / "sac.yml").read_text()), **extra}
     path = tmp_path / "sac.yml"
-    path.write_text(yaml.safe_dump({"BallBeam-v0": {**hp, **extra}}))
+    path.write_text(yaml.safe_dump(data))
     return path
 
 
 @pytest.mark.parametrize(
     "extra,message",
     [
-        ({"eval_freq": 25000}, r"eval_freq is not a hyperparameter .* give it as --eval-freq"),
-        (
-            {"normalize": True},
-            r"\['normalize'\] are RL Zoo settings that python -m ballbeam_gym.agents.train does not",
-        ),
-        (
-            {"env_wrapper": "gymnasium.wrappers.TimeAwareObservation"},
-            r"env_wrapper .* is not supported",
-        ),
+        ({"normalize": True}, r"unknown keys \['normalize'\]"),
+        ({"algo": "a2c"}, r"algo must be one of \['ppo', 'sac', 'td3', 'tqc'\], got 'a2c'"),
+        ({"quality": "great"}, r"quality must be one of \['plain', 'rig'\]"),
+        ({"n_envs": True}, r"n_envs must be an integer >= 1, got True"),
+        ({"env_kwargs": {"frame_skip": 20}}, "frame_skip is not a setting"),
+        ({"agent": {"history": 10**8}}, r"agent: history must be an integer in \[0, 100\]"),
     ],
-    ids=["eval_freq", "normalize", "env_wrapper"],
+    ids=["unknown-key", "algo", "bar", "n_envs", "frame_skip", "history"],
 )
 def test_the_trainer_refuses_what_it_cannot_honour(tmp_path, extra, message):
     with pytest.raises(ValueError, match=message):
-        load_hyperparams("sac", _block(tmp_path, **extra))
+        load_config(_config(tmp_path, **extra))
 
 
 # --- observation bounds (item 13) ---------------------------------------------------------------

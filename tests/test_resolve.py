@@ -9,13 +9,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
-from ballbeam_gym.agents.resolve import PolicySpecError, builtin_names, parse_spec, resolve_policy
 from ballbeam_gym.controllers import DSC, LQR, SMC
 from ballbeam_gym.controllers.tuned import load_tuned_file, write_tuned
 from numpy.testing import assert_allclose, assert_array_equal
 
 import ballbeam_gym  # noqa: F401
 from ballbeam_gym.lab import runner
+from ballbeam_gym.lab.resolve import PolicySpecError, builtin_names, parse_spec, resolve_policy
 from ballbeam_gym.lab.suites import Episode, get_suite
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -134,15 +134,15 @@ def dqn_zip(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def train_run(tmp_path_factory):
-    """A ballbeam_gym.agents.train run with tiny timesteps, as tests/test_agents.py makes them."""
-    from ballbeam_gym.agents.train import HYPERPARAMS_DIR, train
+    """A seed's folder of a training run with tiny timesteps, as tests/test_agents.py makes them."""
+    from ballbeam_gym.agents.train import load_config, train_seed
 
     tmp = tmp_path_factory.mktemp("train")
-    hp = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())["BallBeam-v0"]
-    hp.update(n_timesteps=128, n_envs=2, n_steps=64, batch_size=64, n_epochs=1)
-    (tmp / "ppo.yml").write_text(yaml.safe_dump({"BallBeam-v0": hp}))
-    train("ppo", None, 0, tmp / "run", hyperparams=tmp / "ppo.yml", progress_bar=False)
-    return tmp / "run", int(hp["env_kwargs"].get("frame_skip", 1))
+    cfg = load_config("ppo")
+    cfg["n_envs"] = 2
+    cfg["algo_kwargs"].update(n_steps=64, batch_size=64, n_epochs=1)
+    train_seed(cfg, 0, tmp / "run", timesteps=128, eval_freq=64)
+    return tmp / "run", 20
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -264,18 +264,19 @@ def test_sb3_zip_at_frame_skip_20_holds_its_action_for_20_ms(ppo_zip):
 def test_agents_train_run_and_its_export_stem(train_run):
     folder, frame_skip = train_run
     resolved = resolve_policy(str(folder))
-    assert (resolved.label, resolved.kind, resolved.batched) == ("run", "export", True)
+    assert (resolved.label, resolved.kind, resolved.batched) == ("run", "agent-export", True)
     traj = _short_run(resolved)
     _assert_holds(traj.inputs, frame_skip)  # the export holds over its training period
     stem = resolve_policy(f"stem={folder / 'policy'}")
-    assert stem.kind == "export"
+    assert stem.kind == "agent-export"
     assert_array_equal(_short_run(stem).inputs, traj.inputs)
-    # The run's SB3 zip acts in [-1, 1] on the features: the resolver tells, and it equals the export.
-    zipped = resolve_policy(f"{folder / 'final_model.zip'}:frame_skip={frame_skip}")
-    assert zipped.provenance["obs"] == "features"
+    # The run's SB3 zip records what it saw (the features, every 20 ms) and equals the export.
+    zipped = resolve_policy(str(folder / "final_model.zip"))
+    assert (zipped.provenance["obs"], zipped.provenance["frame_skip"]) == ("features", frame_skip)
+    best = resolve_policy(str(folder / "best_model.zip"))
     start = np.ones(len(OBS), dtype=bool)
     assert_allclose(
-        zipped.predict(OBS, episode_start=start)[0].reshape(-1),
+        best.predict(OBS, episode_start=start)[0].reshape(-1),
         resolved.predict(OBS, episode_start=start)[0].reshape(-1),
         atol=1e-3,
     )
@@ -306,7 +307,7 @@ def test_agents_train_run_and_its_export_stem(train_run):
         ("{folder}", "neither an RL Zoo run"),
         ("smc:polee=4", "bad option for smc"),
         ("smc:pole=-4", "pole"),
-        ("sac:hold=2", "takes no options"),
+        ("sac@0:hold=2", "takes no options"),
     ],
 )
 def test_bad_specs_are_refused_naming_the_spec(
@@ -344,7 +345,11 @@ def test_write_tuned_then_resolve_the_file_by_path(tmp_path):
         tmp_path / "smc-fast.json", "smc", {"pole": 4.0, "k": 25.0}, {"study": "test", "seed": 0}
     )
     resolved = resolve_policy(str(path))
-    assert (resolved.label, resolved.kind, resolved.batched) == ("smc-fast", "tuned", True)
+    assert (resolved.label, resolved.kind, resolved.batched) == (
+        "smc-fast",
+        "tuned-configuration",
+        True,
+    )
     assert isinstance(resolved.policy, SMC) and (resolved.policy.pole, resolved.policy.k) == (
         4.0,
         25.0,
@@ -363,9 +368,10 @@ def test_a_tuned_configuration_loads_by_name(tmp_path, monkeypatch):
 
     monkeypatch.setattr(ballbeam_gym.controllers.tuned, "CONFIGS_DIR", tmp_path)
     write_tuned(tmp_path / "smc-tuned.json", "smc", {"pole": 3.5}, {"study": "smc"})
-    assert "smc-tuned" in builtin_names()
+    assert "smc-tuned" in builtin_names()  # the registry's entry point
     resolved = resolve_policy("smc-tuned")
     assert resolved.kind == "tuned" and resolved.policy.pole == 3.5
+    assert resolved.provenance["provenance"]["params"] == {"pole": 3.5}
 
 
 @pytest.mark.parametrize(

@@ -8,7 +8,7 @@ from pathlib import Path
 import gymnasium as gym
 import pytest
 import yaml
-from ballbeam_gym.agents.train import HYPERPARAMS_DIR
+from ballbeam_gym.agents.train import CONFIG_DIR
 
 import ballbeam_gym  # noqa: F401
 from ballbeam_gym.disturbances import RandomPulse
@@ -166,8 +166,10 @@ def test_tracking_suite_profiles_and_starts():
 def test_training_box_is_the_agents_training_distribution():
     pulse = RandomPulse()
     assert TRAINING_BOX["pulse_magnitude"] == pulse.magnitude_range and pulse.probability == 0.5
-    for path in sorted(HYPERPARAMS_DIR.glob("*.yml")):
-        kwargs = yaml.safe_load(path.read_text())["BallBeam-v0"]["env_kwargs"]
+    zoo = sorted((ROOT / "examples" / "rl_zoo").glob("*.yml"))
+    for path in [*sorted(CONFIG_DIR.glob("*.yml")), *zoo]:
+        data = yaml.safe_load(path.read_text())
+        kwargs = (data["BallBeam-v0"] if "BallBeam-v0" in data else data)["env_kwargs"]
         scenario = {k: v for k, v in kwargs.items() if k not in ("frame_skip", "reward_weights")}
         config = ScenarioConfig(BallBeamParams(), **scenario)
         for i, name in enumerate(("x1", "x2", "x3", "x4")):

@@ -15,8 +15,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import stable_baselines3
 import yaml
-from ballbeam_gym.agents.train import ALGORITHMS, HYPERPARAMS_DIR
 from gymnasium.utils.env_checker import check_env
 from gymnasium.wrappers import RecordVideo, TimeAwareObservation
 
@@ -27,7 +27,9 @@ from ballbeam_gym.features import FeatureWrapper, features, volts
 from ballbeam_gym.vector_env import INFO_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
-ALGOS = sorted(ALGORITHMS)
+#: RL Zoo's own hyperparameter files for this env (examples/rl_zoo), one per algorithm.
+ZOO_FILES = REPO / "examples" / "rl_zoo"
+ALGOS = sorted(p.stem for p in ZOO_FILES.glob("*.yml"))
 #: The keys RL Zoo's ExperimentManager takes out of a hyperparameter block before the rest goes to
 #: the algorithm (rl_zoo3/exp_manager.py: _preprocess_hyperparams, _preprocess_action_noise).
 ZOO_KEYS = {
@@ -42,7 +44,7 @@ SMOKE_PARAMS = {"ppo": ["n_envs:2"], "sac": ["learning_starts:100"], "td3": ["le
 
 
 def _block(algo):
-    return yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())["BallBeam-v0"]
+    return yaml.safe_load((ZOO_FILES / f"{algo}.yml").read_text())["BallBeam-v0"]
 
 
 def _quiet_env(**extra):
@@ -54,7 +56,9 @@ def _quiet_env(**extra):
 @pytest.mark.parametrize("algo", ALGOS)
 def test_every_key_of_the_shipped_files_is_one_rl_zoo_understands(algo):
     block = _block(algo)
-    algo_params = set(inspect.signature(ALGORITHMS[algo].__init__).parameters)
+    algo_params = set(
+        inspect.signature(getattr(stable_baselines3, algo.upper()).__init__).parameters
+    )
     unknown = set(block) - ZOO_KEYS - algo_params
     assert not unknown, f"{algo}.yml: RL Zoo would pass {sorted(unknown)} to {algo.upper()}"
     assert block["env_wrapper"] == "ballbeam_gym.features.FeatureWrapper"
@@ -70,7 +74,7 @@ def zoo_runs(tmp_path_factory):
     for algo in ALGOS:
         command = [
             sys.executable, "-m", "rl_zoo3.train", "--algo", algo, "--env", "BallBeam-v0",
-            "--gym-packages", "ballbeam_gym", "--conf-file", f"agents/hyperparams/{algo}.yml",
+            "--gym-packages", "ballbeam_gym", "--conf-file", f"examples/rl_zoo/{algo}.yml",
             "-n", "300", "--eval-freq", "-1", "-f", str(folder), "--seed", "0", "--device", "cpu",
             "--num-threads", "1", "-params", *SMOKE_PARAMS[algo],
         ]  # fmt: skip
@@ -90,7 +94,7 @@ def zoo_runs(tmp_path_factory):
 
 @pytest.mark.parametrize("algo", ALGOS)
 def test_rl_zoo_trains_each_shipped_file_unchanged(zoo_runs, algo):
-    from ballbeam_gym.agents.resolve import resolve_policy
+    from ballbeam_gym.lab.resolve import resolve_policy
 
     folder, runs = zoo_runs
     process, log = runs[algo]
@@ -112,7 +116,7 @@ def test_rl_zoo_trains_each_shipped_file_unchanged(zoo_runs, algo):
     obs = np.array([0.3, 0.05, -0.02, 0.4, 0.22], dtype=np.float32)
     u, state = policy.predict(obs, episode_start=np.array([True]))
     assert u.shape == (1,) and u.dtype == np.float32 and abs(u[0]) <= 12.0
-    model = ALGORITHMS[algo].load(run / "BallBeam-v0.zip", device="cpu")
+    model = getattr(stable_baselines3, algo.upper()).load(run / "BallBeam-v0.zip", device="cpu")
     action, _ = model.predict(features(obs), deterministic=True)
     np.testing.assert_allclose(u, volts(action, 12.0), rtol=1e-6)
     held, _ = policy.predict(obs + 0.01, state=state)  # within its 20 ms: the same voltage

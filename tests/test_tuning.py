@@ -85,7 +85,7 @@ def test_a_journal_storage_and_the_budget(tmp_path):
 
 
 def test_the_tune_script_exports_a_configuration_that_loads_by_path(tmp_path):
-    from ballbeam_gym.agents.resolve import resolve_policy
+    from ballbeam_gym.lab.resolve import resolve_policy
 
     main = runpy.run_path(str(ROOT / "scripts" / "tune.py"), run_name="not_main")["main"]
     out = tmp_path / "smc-quick.json"
@@ -94,8 +94,8 @@ def test_the_tune_script_exports_a_configuration_that_loads_by_path(tmp_path):
             "--export", str(out)]  # fmt: skip
     assert main(args) == 0
     policy = resolve_policy(str(out))
-    assert policy.kind == "tuned" and policy.provenance["provenance"]["trials"] == 2
-    assert policy.provenance["provenance"]["commands"][0].startswith("python scripts/tune.py")
+    assert policy.kind == "tuned-configuration" and policy.provenance["provenance"]["trials"] == 2
+    assert policy.provenance["provenance"]["commands"][0].startswith("ballbeam-tune")
     with pytest.raises(SystemExit):
         main(["--policy", "sac", "--trials", "1"])  # not a tunable controller
 

@@ -76,6 +76,25 @@ def add_policy_arguments(parser: argparse.ArgumentParser, default: Sequence[str]
         "z=model.zip:frame_skip=20), an RL Zoo run folder, a training run's export, a tuned .json "
         "(see ballbeam_gym.lab.resolve); default: every registered policy",
     )
+    parser.add_argument(
+        "--list-policies",
+        action=_ListPolicies,
+        help="print every registered policy name (the built-in ones and installed packages') and exit",
+    )
+
+
+class _ListPolicies(argparse.Action):
+    """``--list-policies``: print the registry's names, with who declares them, and exit."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
+        from . import registry
+
+        for name, entry in registry.policies().items():
+            print(f"{name:24s} {entry.value}  ({entry.distribution})")
+        parser.exit()
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:

@@ -341,7 +341,7 @@ def rig_study(
     """Every policy on the paper suite, its noise and consistent-plant variants and the holdout.
 
     Args:
-        specs: policy specs (:mod:`ballbeam_gym.agents.resolve`).
+        specs: policy specs (:mod:`ballbeam_gym.lab.resolve`).
         labels: ``{spec: row label}`` (default: the specs).
         holdout: run the holdout suite too.
         executor: where the episodes run (:mod:`ballbeam_gym.lab.executors`; default here).

@@ -74,7 +74,7 @@ __all__ = [
     "suite_names",
 ]
 
-#: The shipped agents' training distribution (``agents/hyperparams/*.yml``) and the tuner's:
+#: The shipped agents' training distribution (``agents/configs/*.yml``) and the tuner's:
 #: ``(low, high)`` per feature.
 TRAINING_BOX: dict[str, tuple[float, float]] = {
     "x1": (0.02, 0.38),

@@ -277,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
         "0-3 ms of delay, the ball, the motor constants (+-15 %) and, in 30 % of the episodes, "
         "the power-consistent plant randomised, and a price on the voltage's rate) on the paper's "
         "cases under the rig model, with the noise off and on and on the consistent plant, and on "
-        "the holdout suite (`python -m ballbeam_gym.agents.rig_report` writes the same tables with a "
+        "the holdout suite (`ballbeam-report` writes these tables with a "
         "scorecard). The targets: holdout success whose interval overlaps or exceeds the best "
         "classical controller's; under the default rig the voltage's total variation at most "
         "38 V/s (SMC's in case 1); with the noise on the integral of u^2 at most 1.5 times "
