@@ -14,43 +14,67 @@ so the single env and the vector env apply exactly the same force.
 | :class:`Impulse` (time, impulse) | ``impulse / 1 ms`` during the 1 ms step at ``time``: a momentum kick |
 
 :class:`RandomPulse` draws a :class:`Pulse` per reset from ranges (for training and sweeps).
+
+Every field is a real number (:mod:`ballbeam_gym.validation`), checked at construction: times in
+``[0, MAX_EPISODE_SECONDS]`` (a force later than the longest episode never acts, and its tick
+must fit the envs' 64-bit tick counters), forces within ``+-MAX_FORCE_N`` (an impulse within
+``+-MAX_FORCE_N * 1 ms``, the force it is applied as). A profile of another class is checked
+through its :meth:`Disturbance.ticks` when an env receives it (:func:`resolve_disturbance`).
 """
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .integrator import DT_INTERNAL
+from .integrator import DT_INTERNAL, MAX_EPISODE_SECONDS
+from .validation import describe, integer, real, reals
 
 __all__ = [
     "CASE4_DISTURBANCE",
+    "MAX_FORCE_N",
     "Disturbance",
     "Impulse",
     "NoDisturbance",
     "Pulse",
     "RandomPulse",
     "Step",
+    "check_ticks",
     "resolve_disturbance",
 ]
 
 _NEVER = 2**62  # an end tick no episode reaches
+#: The largest force a profile may apply (N): 360 times the nominal ball's weight (0.28 N), 2500
+#: times case 4's pulse. 100 N for 1 ms already moves a nominal ball 2.5 m/s; beyond, the only
+#: news a force can bring is an overflow.
+MAX_FORCE_N = 100.0
+_LATE = (
+    "a force later than MAX_EPISODE_SECONDS, the longest episode, never acts; see docs/limits.md"
+)
+_STRONG = "MAX_FORCE_N; see docs/limits.md"
 
 
-def _check_finite(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        if not (isinstance(value, (int, float)) and math.isfinite(value)):
-            raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
+def _time(profile: Any, name: str, low: float = 0.0) -> float:
+    """Read and store a time field (s) of a frozen profile."""
+    value = real(
+        getattr(profile, name), f"{type(profile).__name__}.{name}", low=low,
+        high=MAX_EPISODE_SECONDS, unit="s", why=_LATE,
+    )  # fmt: skip
+    object.__setattr__(profile, name, value)
+    return value
 
 
-def _check_time(owner: str, name: str, value: float) -> None:
-    _check_finite(owner, **{name: value})
-    if value < 0.0:
-        raise ValueError(f"{owner}.{name} must be >= 0 s, got {value!r}")
+def _force(profile: Any, name: str, limit: float = MAX_FORCE_N, unit: str = "N") -> float:
+    """Read and store a force (or impulse) field of a frozen profile."""
+    value = real(
+        getattr(profile, name), f"{type(profile).__name__}.{name}", low=-limit, high=limit,
+        unit=unit, why=_STRONG,
+    )  # fmt: skip
+    object.__setattr__(profile, name, value)
+    return value
 
 
 def _tick(t: float) -> int:
@@ -102,10 +126,9 @@ class Pulse(Disturbance):
     magnitude: float
 
     def __post_init__(self) -> None:
-        _check_time("Pulse", "start", self.start)
-        _check_finite("Pulse", duration=self.duration, magnitude=self.magnitude)
-        if self.duration < DT_INTERNAL:
-            raise ValueError(f"Pulse.duration must be >= 0.001 s, got {self.duration!r}")
+        _time(self, "start")
+        _time(self, "duration", low=DT_INTERNAL)
+        _force(self, "magnitude")
 
     def ticks(self) -> tuple[int, int, float]:
         """See :meth:`Disturbance.ticks`."""
@@ -126,8 +149,8 @@ class Step(Disturbance):
     magnitude: float
 
     def __post_init__(self) -> None:
-        _check_time("Step", "start", self.start)
-        _check_finite("Step", magnitude=self.magnitude)
+        _time(self, "start")
+        _force(self, "magnitude")
 
     def ticks(self) -> tuple[int, int, float]:
         """See :meth:`Disturbance.ticks`."""
@@ -149,8 +172,8 @@ class Impulse(Disturbance):
     impulse: float
 
     def __post_init__(self) -> None:
-        _check_time("Impulse", "time", self.time)
-        _check_finite("Impulse", impulse=self.impulse)
+        _time(self, "time")
+        _force(self, "impulse", MAX_FORCE_N * DT_INTERNAL, "N s")
 
     def ticks(self) -> tuple[int, int, float]:
         """See :meth:`Disturbance.ticks`."""
@@ -175,21 +198,22 @@ class RandomPulse:
     probability: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("start_range", "duration_range", "magnitude_range"):
-            lo, hi = getattr(self, name)
-            _check_finite("RandomPulse", **{f"{name}[0]": lo, f"{name}[1]": hi})
-            if not 0.0 <= lo <= hi:
+        for name, low, high, unit, why in (
+            ("start_range", 0.0, MAX_EPISODE_SECONDS, "s", _LATE),
+            ("duration_range", DT_INTERNAL, MAX_EPISODE_SECONDS, "s", _LATE),
+            ("magnitude_range", 0.0, MAX_FORCE_N, "N", _STRONG),
+        ):
+            value = getattr(self, name)
+            lo, hi = reals(
+                value, f"RandomPulse.{name}", size=2, low=low, high=high, unit=unit, why=why
+            )
+            if lo > hi:
                 raise ValueError(
-                    f"RandomPulse.{name} must satisfy 0 <= low <= high, got {(lo, hi)}"
+                    f"RandomPulse.{name} must satisfy low <= high, got {describe(value)}"
                 )
-        if self.duration_range[0] < DT_INTERNAL:
-            raise ValueError(
-                f"RandomPulse.duration_range must start at >= 0.001 s, got {self.duration_range}"
-            )
-        if not 0.0 <= self.probability <= 1.0:
-            raise ValueError(
-                f"RandomPulse.probability must lie in [0, 1], got {self.probability!r}"
-            )
+            object.__setattr__(self, name, (lo, hi))
+        p = real(self.probability, "RandomPulse.probability", low=0.0, high=1.0)
+        object.__setattr__(self, "probability", p)
 
     def sample(self, rng: np.random.Generator) -> Disturbance:
         """Draw one profile.
@@ -216,6 +240,41 @@ class RandomPulse:
 CASE4_DISTURBANCE = Pulse(start=10.0, duration=0.1, magnitude=0.03)
 
 
+def check_ticks(profile: Disturbance) -> tuple[int, int, float]:
+    """The ticks of a profile, checked: what the envs write into their 64-bit tick columns.
+
+    The built-in profiles satisfy this by construction; a profile of another class (a subclass
+    of :class:`Disturbance` with its own :meth:`~Disturbance.ticks`) is checked here.
+
+    Args:
+        profile: the profile.
+
+    Returns:
+        ``(start_tick, end_tick, force_n)`` with ``0 <= start_tick <= end_tick <= 2**62``
+        (integers) and ``|force_n| <= MAX_FORCE_N / 1 ms`` (an impulse's force).
+
+    Raises:
+        ValueError: naming the profile and the bad entry.
+    """
+    owner = f"{type(profile).__name__}.ticks()"
+    ticks = profile.ticks()
+    if not isinstance(ticks, tuple) or len(ticks) != 3:
+        raise ValueError(
+            f"{owner} must return (start_tick, end_tick, force_n), got {describe(ticks)}"
+        )
+    start = integer(ticks[0], f"{owner} start_tick", low=0, high=_NEVER)
+    end = integer(ticks[1], f"{owner} end_tick", low=start, high=_NEVER)
+    force = real(
+        ticks[2],
+        f"{owner} force_n",
+        low=-MAX_FORCE_N / DT_INTERNAL,
+        high=MAX_FORCE_N / DT_INTERNAL,
+        unit="N",
+        why=_STRONG,
+    )
+    return start, end, force
+
+
 def resolve_disturbance(spec: Any) -> Disturbance | RandomPulse:
     """Turn a disturbance specification into a profile or a sampler.
 
@@ -227,15 +286,19 @@ def resolve_disturbance(spec: Any) -> Disturbance | RandomPulse:
         The profile or sampler.
 
     Raises:
-        ValueError: for anything else.
+        ValueError: for anything else, or a profile whose ticks are out of range
+            (:func:`check_ticks`).
     """
     if spec is None or (isinstance(spec, str) and spec == "none"):
         return NoDisturbance()
-    if isinstance(spec, (Disturbance, RandomPulse)):
+    if isinstance(spec, Disturbance):
+        check_ticks(spec)
+        return spec
+    if isinstance(spec, RandomPulse):
         return spec
     if isinstance(spec, str) and spec == "random":
         return RandomPulse()
     raise ValueError(
         "a disturbance is None, 'none', 'random', or a Pulse, Step, Impulse, NoDisturbance or "
-        f"RandomPulse object, got {spec!r}"
+        f"RandomPulse object, got {describe(spec)}"
     )

@@ -13,18 +13,28 @@ from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
 from .fuzzy import OMEGA
-from .integrator import DT_INTERNAL, Uncertainty, integrate, model_code
+from .integrator import (
+    DT_INTERNAL,
+    MAX_CONTROL_PERIOD_S,
+    MAX_EPISODE_SECONDS,
+    Uncertainty,
+    integrate,
+    model_code,
+)
 from .params import BallBeamParams, ball_coefficients
 from .scenarios import X2_OBSERVATION_MAX, X4_OBSERVATION_MAX, Scenario, ScenarioConfig
 from .transition import RewardWeights, observation, step_outcome
+from .validation import describe, integer, real
 
 __all__ = [
+    "MAX_FRAME_SKIP",
     "TERMINATIONS",
     "TERMINATION_BALL_OFF_BEAM",
     "TERMINATION_NONE",
     "TERMINATION_NON_FINITE",
     "BallBeamEnv",
     "SimulationSettings",
+    "check_seed",
     "observation_bounds",
     "resolve_backend",
 ]
@@ -92,13 +102,17 @@ def resolve_backend(backend: str) -> str:
     return "numba"
 
 
-def _real(name: str, value: Any) -> float:
-    """A real number argument as a float (bools, strings and complex numbers are refused)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-        value, (int, float, np.integer, np.floating)
-    ):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    return float(value)
+#: The largest ``frame_skip``: a control period of :data:`~ballbeam_gym.integrator.MAX_CONTROL_PERIOD_S`.
+MAX_FRAME_SKIP = round(MAX_CONTROL_PERIOD_S / DT_INTERNAL)
+
+
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """A reset seed: None or an integer >= 0 (Python or NumPy), as a Python int.
+
+    Raises:
+        ValueError: naming the seed, for anything else (Gymnasium would raise its own error type).
+    """
+    return None if seed is None else integer(seed, name, low=0)
 
 
 class SimulationSettings:
@@ -118,6 +132,15 @@ class SimulationSettings:
         """Steps after which the env truncates itself: ``ceil(episode_seconds / dt)``."""
         return -(-self._horizon_ticks // self.frame_skip)
 
+    @property
+    def horizon_s(self) -> float:
+        """The time of an episode's last step (s): ``max_episode_steps * dt``, >= episode_seconds.
+
+        Setpoint profiles are checked against the beam up to this time (the observation of the
+        last step carries y_d at it).
+        """
+        return self.max_episode_steps * self.frame_skip * DT_INTERNAL
+
     def _configure(
         self,
         *,
@@ -136,27 +159,19 @@ class SimulationSettings:
             raise ValueError(f"params must be a BallBeamParams, got {type(self.params).__name__}")
         self.model = model
         self._model = model_code(model)
-        if (
-            isinstance(frame_skip, (bool, np.bool_))
-            or not isinstance(frame_skip, (int, np.integer))
-            or frame_skip < 1
-        ):
-            raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
-        self.frame_skip = int(frame_skip)
-        seconds = _real("episode_seconds", episode_seconds)
-        if not (math.isfinite(seconds) and seconds >= self.dt):
-            raise ValueError(
-                f"episode_seconds must be a finite number >= dt = {self.dt} s, got {episode_seconds!r}"
-            )
-        self.episode_seconds = seconds
+        self.frame_skip = integer(
+            frame_skip, "frame_skip", low=1, high=MAX_FRAME_SKIP,
+            why=f"a control period of at most {MAX_CONTROL_PERIOD_S:g} s; see docs/limits.md",
+        )  # fmt: skip
+        self.episode_seconds = real(
+            episode_seconds, "episode_seconds", low=self.dt, high=MAX_EPISODE_SECONDS, unit="s",
+            why="at least one control period dt, at most MAX_EPISODE_SECONDS; see docs/limits.md",
+        )  # fmt: skip
         self._horizon_ticks = round(self.episode_seconds / DT_INTERNAL)
-        omega_ = _real("omega", omega)
-        if not (math.isfinite(omega_) and omega_ > 0.0):
-            raise ValueError(f"omega must be a finite number > 0 rad/s, got {omega!r}")
-        self.omega = omega_
+        self.omega = real(omega, "omega", low=0.0, low_open=True, unit="rad/s")
         if uncertainty is not None and not callable(uncertainty):
             raise ValueError(
-                f"uncertainty must be None or a callable f(t, x, u), got {uncertainty!r}"
+                f"uncertainty must be None or a callable f(t, x, u), got {describe(uncertainty)}"
             )
         self.uncertainty = uncertainty
         self.reward_weights = RewardWeights.resolve(reward_weights)
@@ -324,6 +339,7 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
             model=model,
             randomize_motor=randomize_motor,
             model_mix=model_mix,
+            horizon_s=self.horizon_s,
         )
         self.backend = resolve_backend(backend)
         self._integrate: Callable[..., tuple[float, float, float, float, int]] = integrate
@@ -446,8 +462,18 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
                 included, stays as it was.
         """
         resolved = self.scenarios.resolve(options)
+        seed = check_seed(seed)
+        rng, rng_seed = self._np_random, self._np_random_seed
+        rng_state = None if rng is None else rng.bit_generator.state
         super().reset(seed=seed)
-        self._start(self.scenarios.draw(self.np_random, resolved))
+        try:
+            scenario = self.scenarios.draw(self.np_random, resolved)
+        except Exception:  # a sampler's bad draw: the generator goes back to where it was
+            self._np_random, self._np_random_seed = rng, rng_seed
+            if rng is not None:
+                rng.bit_generator.state = rng_state
+            raise
+        self._start(scenario)
         if self.render_mode == "human":
             self.render()
         obs, clipped = self._observation()

@@ -41,6 +41,8 @@ __all__ = [
     "CONSISTENT",
     "DT_INTERNAL",
     "FUZZY",
+    "MAX_CONTROL_PERIOD_S",
+    "MAX_EPISODE_SECONDS",
     "MODELS",
     "NOMINAL",
     "RK4_STABILITY_LIMIT",
@@ -56,6 +58,14 @@ __all__ = [
 _INF = float("inf")
 #: Internal integration step (s): the rig's 1 ms sampling period.
 DT_INTERNAL = 1e-3
+#: The longest episode the envs run (s of simulated time): ``episode_seconds <= 3600``. Every
+#: suite, test and training run uses 20-40 s; an hour is 3.6 million internal steps, whose tick
+#: counts, disturbance times and setpoint profiles are checked against it (docs/limits.md).
+MAX_EPISODE_SECONDS = 3600.0
+#: The longest control period (s): the envs' ``frame_skip <= 1000`` and every controller's and
+#: agent's period. Uncontrolled, the ball rolls off the beam in about a second from a tilted start,
+#: and one step runs ``frame_skip`` RK4 steps before it returns (docs/limits.md).
+MAX_CONTROL_PERIOD_S = 1.0
 
 NOMINAL = 0  #: model (7)
 SIMPLIFIED = 1  #: model (8)

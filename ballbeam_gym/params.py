@@ -57,10 +57,15 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+from .validation import describe, real
+
 __all__ = [
+    "BALL_MASS_RANGE",
+    "BALL_RADIUS_RANGE",
     "NOMINAL_BALL",
     "NOMINAL_INERTIA_FACTOR",
     "SMALL_BALL",
@@ -72,10 +77,33 @@ __all__ = [
 ]
 
 
-def _check_positive(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-            raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
+#: Units of the fields, for messages.
+_UNITS = {
+    "m_B": "kg", "R": "m", "J_B": "kg m^2", "m_b": "kg", "l": "m", "d": "m", "J_b": "kg m^2",
+    "K_b": "V s/rad", "K_t": "N m/A", "R_a": "ohm", "g": "m/s^2", "n": "", "x3_stop": "rad",
+    "u_max": "V", "J_m": "kg m^2",
+}  # fmt: skip
+
+
+#: The masses a ball may have (kg): from a grain of sand to a shot put, 1e-6 to 10 kg (Table I's
+#: is 0.0282 kg). Bounded so that no ball makes the equations overflow (docs/limits.md).
+BALL_MASS_RANGE = (1e-6, 10.0)
+#: The radii a ball may have (m): 0.01 mm to 0.5 m (Table I's is 9.5 mm).
+BALL_RADIUS_RANGE = (1e-5, 0.5)
+
+
+def _positive(name: str, value: Any, unit: str) -> float:
+    return real(value, name, low=0.0, low_open=True, unit=unit)
+
+
+def _ball_mass(value: Any) -> float:
+    lo, hi = BALL_MASS_RANGE
+    return real(value, "Ball.mass", low=lo, high=hi, unit="kg", why="BALL_MASS_RANGE")
+
+
+def _ball_radius(value: Any) -> float:
+    lo, hi = BALL_RADIUS_RANGE
+    return real(value, "Ball.radius", low=lo, high=hi, unit="m", why="BALL_RADIUS_RANGE")
 
 
 @dataclass(frozen=True)
@@ -83,9 +111,12 @@ class Ball:
     """A solid ball rolling on the beam.
 
     Attributes:
-        mass: m_B, mass of the ball (kg).
-        radius: R, radius of the ball (m).
-        inertia: J_B, moment of inertia of the ball about its centre (kg m^2).
+        mass: m_B, mass of the ball (kg), in :data:`BALL_MASS_RANGE` (1e-6 to 10 kg).
+        radius: R, radius of the ball (m), in :data:`BALL_RADIUS_RANGE` (1e-5 to 0.5 m).
+        inertia: J_B, moment of inertia of the ball about its centre (kg m^2), in
+            ``(0, m_B R^2]``.
+
+    Each is a real number (:mod:`ballbeam_gym.validation`), stored as a float.
     """
 
     mass: float
@@ -93,7 +124,15 @@ class Ball:
     inertia: float
 
     def __post_init__(self) -> None:
-        _check_positive("Ball", mass=self.mass, radius=self.radius, inertia=self.inertia)
+        mass, radius = _ball_mass(self.mass), _ball_radius(self.radius)
+        # No rigid body of radius R has more inertia about its centre than m R^2 (all of its mass
+        # at the radius); the bound also refuses an m R^2 that overflows or underflows.
+        inertia = real(
+            self.inertia, "Ball.inertia", low=0.0, low_open=True, high=mass * radius**2,
+            unit="kg m^2", why="at most Ball.mass * Ball.radius^2, all the mass at the radius",
+        )  # fmt: skip
+        for name, value in (("mass", mass), ("radius", radius), ("inertia", inertia)):
+            object.__setattr__(self, name, value)
 
     @classmethod
     def from_mass_radius(
@@ -102,18 +141,23 @@ class Ball:
         """A ball of the given mass and radius with ``J_B = inertia_factor * m_B * R^2``.
 
         Args:
-            mass: m_B (kg), > 0.
-            radius: R (m), > 0.
-            inertia_factor: J_B / (m_B R^2); default :data:`NOMINAL_INERTIA_FACTOR`, the factor
-                of Table I's ball (0.4113, a solid sphere would give 0.4), so that every ball built
-                this way rolls like the rig's own ball: A of eq. (6) is the same for all of them.
+            mass: m_B (kg), in :data:`BALL_MASS_RANGE`.
+            radius: R (m), in :data:`BALL_RADIUS_RANGE`.
+            inertia_factor: J_B / (m_B R^2), in (0, 1]; default :data:`NOMINAL_INERTIA_FACTOR`,
+                the factor of Table I's ball (0.4113, a solid sphere would give 0.4), so that every
+                ball built this way rolls like the rig's own ball: A of eq. (6) is the same for all
+                of them.
 
         Returns:
             The ball.
         """
+        m, r = _ball_mass(mass), _ball_radius(radius)
         factor = NOMINAL_INERTIA_FACTOR if inertia_factor is None else inertia_factor
-        _check_positive("Ball", mass=mass, radius=radius, inertia_factor=factor)
-        return cls(mass=float(mass), radius=float(radius), inertia=factor * mass * radius**2)
+        k = real(
+            factor, "Ball inertia_factor", low=0.0, low_open=True, high=1.0,
+            why="J_B / (m_B R^2) of a rigid ball is at most 1",
+        )  # fmt: skip
+        return cls(mass=m, radius=r, inertia=k * m * r**2)
 
     def as_dict(self) -> dict[str, float]:
         """The ball as ``{"mass": kg, "radius": m, "inertia": kg m^2}``."""
@@ -143,26 +187,29 @@ def resolve_ball(ball: Any) -> Ball:
         The ball.
 
     Raises:
-        ValueError: for an unknown name, a mapping with other keys, or non-positive values.
+        ValueError: for an unknown name, a mapping with other keys, or values that are not real
+            numbers in their ranges (see :class:`Ball`).
     """
     if isinstance(ball, Ball):
         return ball
     if isinstance(ball, str):
         if ball not in _NAMED_BALLS:
-            raise ValueError(f"unknown ball {ball!r}; valid names are {sorted(_NAMED_BALLS)}")
+            raise ValueError(
+                f"unknown ball {describe(ball)}; valid names are {sorted(_NAMED_BALLS)}"
+            )
         return _NAMED_BALLS[ball]
-    if isinstance(ball, dict):
+    if isinstance(ball, Mapping):
         keys = set(ball)
         if not {"mass", "radius"} <= keys <= {"mass", "radius", "inertia"}:
             raise ValueError(
                 f"a ball mapping needs the keys 'mass' and 'radius' (and optionally 'inertia'), "
-                f"got {sorted(keys)}"
+                f"got {describe(sorted(map(str, keys)))}"
             )
         if "inertia" in ball:
-            return Ball(float(ball["mass"]), float(ball["radius"]), float(ball["inertia"]))
-        return Ball.from_mass_radius(float(ball["mass"]), float(ball["radius"]))
+            return Ball(ball["mass"], ball["radius"], ball["inertia"])
+        return Ball.from_mass_radius(ball["mass"], ball["radius"])
     raise ValueError(
-        f"a ball is 'nominal', 'small', a Ball or {{'mass': kg, 'radius': m}}, got {ball!r}"
+        f"a ball is 'nominal', 'small', a Ball or {{'mass': kg, 'radius': m}}, got {describe(ball)}"
     )
 
 
@@ -194,6 +241,10 @@ class BallBeamParams:
 
     Frozen: build variants with :func:`dataclasses.replace` (``replace(p, m_b=0.4)``) or
     :meth:`with_ball`. The derived constants A-G of eq. (6) are properties.
+
+    Every field is a real number (:mod:`ballbeam_gym.validation`; Python or NumPy, never a bool or
+    a string), finite and > 0 (``J_m >= 0``), stored as a float; ``x3_stop < asin(d/l)``;
+    ``J_B <= m_B R^2``; and every derived constant of eqs. (6)-(8) must come out finite and > 0.
     """
 
     m_B: float = NOMINAL_BALL.mass
@@ -213,16 +264,27 @@ class BallBeamParams:
     J_m: float = 1.1e-5
 
     def __post_init__(self) -> None:
-        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        J_m = fields.pop("J_m")
-        _check_positive("BallBeamParams", **fields)
-        if not (isinstance(J_m, (int, float)) and math.isfinite(J_m) and J_m >= 0.0):
-            raise ValueError(f"BallBeamParams.J_m must be a finite number >= 0, got {J_m!r}")
+        for f in dataclasses.fields(self):
+            value, unit = getattr(self, f.name), _UNITS[f.name]
+            if f.name == "J_m":
+                value = real(value, "BallBeamParams.J_m", low=0.0, unit=unit)
+            else:
+                value = _positive(f"BallBeamParams.{f.name}", value, unit)
+            object.__setattr__(self, f.name, value)
         if self.x3_stop >= self.x3_singular:
             raise ValueError(
                 f"BallBeamParams.x3_stop must lie in (0, asin(d/l)) = (0, {self.x3_singular:.5f}) "
                 f"rad, where model (7) exists; got {self.x3_stop!r}"
             )
+        Ball(mass=self.m_B, radius=self.R, inertia=self.J_B)  # refuses a J_B beyond m_B R^2
+        # Finite fields can still give constants that overflow or underflow (R_a = 1e-320 makes
+        # C infinite); the equations need every one finite and, but J_m n^2, > 0.
+        for name, value in self.coefficients()._asdict().items():
+            if not (math.isfinite(value) and (value > 0.0 or name == "J_m_n2")):
+                raise ValueError(
+                    f"BallBeamParams: the derived constant {name} = {value!r} of eqs. (6)-(8) is "
+                    f"not a finite number > 0; the fields are out of any physical range: {self!r}"
+                )
 
     # --- the ball -------------------------------------------------------------------------------
     @property

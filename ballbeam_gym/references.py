@@ -16,8 +16,13 @@ option, one per row in the vector env); the observation's last component is y_d 
 time, and the reward tracks it. A square wave's jumps are steps of the setpoint: ``rate`` is 0
 almost everywhere and undefined at the jump, which is how the classical controllers treat it.
 
-Every profile validates its fields at construction and reports the range it sweeps
-(:meth:`Reference.bounds`), which the envs check against the beam (0 < y_d < l).
+Every profile validates its fields at construction (real numbers, never bools or strings; see
+:mod:`ballbeam_gym.validation`) and refuses any whose value or rate would overflow or underflow
+at any time of any episode (``0 <= t <= MAX_EPISODE_SECONDS``, an hour): a period so short that
+``2 pi t / period`` or the rate overflows, a half period that underflows to 0, a ramp so steep
+that its slope overflows. It reports the range it sweeps over an episode
+(:meth:`Reference.bounds`, computed from the formula rather than sampled), which the envs check
+against the beam (0 < y_d < l) up to the time of the episode's last step.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from . import _xp as xp
+from .integrator import MAX_EPISODE_SECONDS
+from .validation import describe, flag, real
 
 __all__ = [
     "REFERENCES",
@@ -42,13 +49,24 @@ __all__ = [
 ]
 
 
-def _check_number(owner: str, name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{owner}.{name} must be a real number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
-    return v
+_TWO_PI = 2.0 * math.pi
+#: Angles (rad) beyond which :meth:`Sine.bounds` takes the full range rather than the arc's.
+_ARC_PRECISE = 2.0**30
+
+
+def _set(profile: Any, name: str, unit: str, **bounds: Any) -> float:
+    """Read a field of a frozen profile with :func:`~ballbeam_gym.validation.real`, store the float."""
+    value = real(getattr(profile, name), f"{type(profile).__name__}.{name}", unit=unit, **bounds)
+    object.__setattr__(profile, name, value)
+    return value
+
+
+def _overflow(profile: Any, what: str) -> ValueError:
+    return ValueError(
+        f"{profile!r}: {what} overflows or underflows; a profile's value and rate must be finite "
+        f"at every time 0 <= t <= {MAX_EPISODE_SECONDS:g} s (MAX_EPISODE_SECONDS, the longest "
+        "episode; see docs/limits.md)"
+    )
 
 
 class Reference(ABC):
@@ -66,8 +84,12 @@ class Reference(ABC):
         """ẏ_d at time t (m/s), shaped like t."""
 
     @abstractmethod
-    def bounds(self) -> tuple[float, float]:
-        """The smallest and the largest value y_d takes (m)."""
+    def bounds(self, t_end: float | None = None) -> tuple[float, float]:
+        """The smallest and the largest value y_d takes over ``0 <= t <= t_end`` (m).
+
+        Args:
+            t_end: the end of the time range (s), >= 0; None for every ``t >= 0``.
+        """
 
     @property
     def is_constant(self) -> bool:
@@ -91,7 +113,7 @@ class Constant(Reference):
     target: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "target", _check_number("Constant", "target", self.target))
+        _set(self, "target", "m")
 
     def value(self, t: Any) -> Any:
         """See :meth:`Reference.value`."""
@@ -101,7 +123,7 @@ class Constant(Reference):
         """See :meth:`Reference.rate`."""
         return 0.0 if isinstance(t, float) else np.zeros(np.shape(t))
 
-    def bounds(self) -> tuple[float, float]:
+    def bounds(self, t_end: float | None = None) -> tuple[float, float]:
         """See :meth:`Reference.bounds`."""
         return self.target, self.target
 
@@ -129,12 +151,19 @@ class Sine(Reference):
     phase: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("center", "amplitude", "period", "phase"):
-            object.__setattr__(self, name, _check_number("Sine", name, getattr(self, name)))
-        if self.amplitude < 0.0:
-            raise ValueError(f"Sine.amplitude must be >= 0 m, got {self.amplitude!r}")
-        if self.period <= 0.0:
-            raise ValueError(f"Sine.period must be > 0 s, got {self.period!r}")
+        center = _set(self, "center", "m")
+        amplitude = _set(self, "amplitude", "m", low=0.0)
+        period = _set(self, "period", "s", low=0.0, low_open=True)
+        phase = _set(self, "phase", "rad")
+        w = _TWO_PI / period
+        if not math.isfinite(w):
+            raise _overflow(self, "the angular frequency 2 pi / period")
+        if not (math.isfinite(center - amplitude) and math.isfinite(center + amplitude)):
+            raise _overflow(self, "center +- amplitude")
+        if not math.isfinite(amplitude * w):
+            raise _overflow(self, "the rate amplitude 2 pi / period")
+        if not math.isfinite(abs(phase) + w * MAX_EPISODE_SECONDS):
+            raise _overflow(self, "the angle 2 pi t / period + phase")
 
     def value(self, t: Any) -> Any:
         """See :meth:`Reference.value`."""
@@ -146,9 +175,23 @@ class Sine(Reference):
         w = 2.0 * math.pi / self.period
         return self.amplitude * w * xp.cos(w * t + self.phase)
 
-    def bounds(self) -> tuple[float, float]:
-        """See :meth:`Reference.bounds`."""
-        return self.center - self.amplitude, self.center + self.amplitude
+    def bounds(self, t_end: float | None = None) -> tuple[float, float]:
+        """See :meth:`Reference.bounds`: the extremes of the sine on its arc of angles."""
+        full = self.center - self.amplitude, self.center + self.amplitude
+        if t_end is None or self.amplitude == 0.0:
+            return full
+        w = _TWO_PI / self.period
+        start, end = self.phase, w * float(t_end) + self.phase
+        # A whole period, or angles so large that their rounding blurs the arc: the full range.
+        if end - start >= _TWO_PI or max(abs(start), abs(end)) > _ARC_PRECISE:
+            return full
+        values = [self.value(0.0), self.value(float(t_end))]
+        # The extremes sin = +-1 inside the arc, at pi/2 + k pi (at most two in less than 2 pi).
+        first = math.ceil((start - 0.5 * math.pi) / math.pi)
+        for k in range(first, first + 3):
+            if 0.5 * math.pi + k * math.pi <= end:
+                values.append(full[1] if k % 2 == 0 else full[0])
+        return min(values), max(values)
 
 
 @dataclass(frozen=True)
@@ -172,15 +215,15 @@ class Square(Reference):
     start_high: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("low", "high", "period"):
-            object.__setattr__(self, name, _check_number("Square", name, getattr(self, name)))
-        if not isinstance(self.start_high, (bool, np.bool_)):
-            raise ValueError(f"Square.start_high must be a bool, got {self.start_high!r}")
-        object.__setattr__(self, "start_high", bool(self.start_high))
+        _set(self, "low", "m")
+        _set(self, "high", "m")
+        period = _set(self, "period", "s", low=0.0, low_open=True)
+        object.__setattr__(self, "start_high", flag(self.start_high, "Square.start_high"))
         if self.high < self.low:
             raise ValueError(f"Square needs low <= high, got low={self.low!r}, high={self.high!r}")
-        if self.period <= 0.0:
-            raise ValueError(f"Square.period must be > 0 s, got {self.period!r}")
+        half = 0.5 * period
+        if not (half > 0.0 and math.isfinite(MAX_EPISODE_SECONDS / half)):
+            raise _overflow(self, "the half period, or t / (period / 2)")
 
     def value(self, t: Any) -> Any:
         """See :meth:`Reference.value`."""
@@ -195,8 +238,11 @@ class Square(Reference):
         """See :meth:`Reference.rate`: 0 (a step has no derivative)."""
         return 0.0 if isinstance(t, float) else np.zeros(np.shape(t))
 
-    def bounds(self) -> tuple[float, float]:
-        """See :meth:`Reference.bounds`."""
+    def bounds(self, t_end: float | None = None) -> tuple[float, float]:
+        """See :meth:`Reference.bounds`: the first level alone while t_end is in the first half period."""
+        if t_end is not None and float(t_end) / (0.5 * self.period) < 1.0:
+            first = self.high if self.start_high else self.low
+            return first, first
         return self.low, self.high
 
 
@@ -218,13 +264,15 @@ class Ramp(Reference):
     t_end: float
 
     def __post_init__(self) -> None:
-        for name in ("start", "end", "t_start", "t_end"):
-            object.__setattr__(self, name, _check_number("Ramp", name, getattr(self, name)))
+        for name, unit in (("start", "m"), ("end", "m"), ("t_start", "s"), ("t_end", "s")):
+            _set(self, name, unit)
         if self.t_start < 0.0 or self.t_end <= self.t_start:
             raise ValueError(
                 f"Ramp needs 0 <= t_start < t_end (s), got t_start={self.t_start!r}, "
                 f"t_end={self.t_end!r}"
             )
+        if not math.isfinite(self.slope):
+            raise _overflow(self, "the slope (end - start) / (t_end - t_start)")
 
     @property
     def slope(self) -> float:
@@ -240,9 +288,11 @@ class Ramp(Reference):
         on = (t >= self.t_start) & (t < self.t_end)
         return xp.where(on, self.slope, 0.0)
 
-    def bounds(self) -> tuple[float, float]:
-        """See :meth:`Reference.bounds`."""
-        return min(self.start, self.end), max(self.start, self.end)
+    def bounds(self, t_end: float | None = None) -> tuple[float, float]:
+        """See :meth:`Reference.bounds`: the ramp is monotone, so its ends are its extremes."""
+        a = self.start
+        b = self.value(self.t_end if t_end is None else float(t_end))
+        return min(a, b), max(a, b)
 
 
 #: The profiles by their ``kind``.
@@ -262,11 +312,13 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
         ValueError: for an unknown kind or fields that do not fit it.
     """
     if not isinstance(data, dict) or "kind" not in data:
-        raise ValueError(f"a reference dict needs a 'kind' key, got {data!r}")
+        raise ValueError(f"a reference dict needs a 'kind' key, got {describe(data)}")
     fields = dict(data)
     kind = fields.pop("kind")
-    if kind not in REFERENCES:
-        raise ValueError(f"unknown reference kind {kind!r}; valid kinds are {sorted(REFERENCES)}")
+    if not isinstance(kind, str) or kind not in REFERENCES:
+        raise ValueError(
+            f"unknown reference kind {describe(kind)}; valid kinds are {sorted(REFERENCES)}"
+        )
     try:
         return REFERENCES[kind](**fields)
     except TypeError as err:

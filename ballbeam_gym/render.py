@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
 from .params import Ball, BallBeamParams
+from .validation import integer
 
 __all__ = ["BallBeamRenderer"]
 
@@ -78,7 +79,7 @@ class BallBeamRenderer:
         self._pg = pygame
         self.params = params
         self.mode = mode
-        self.fps = fps
+        self.fps = integer(fps, "fps", low=1)
         self._scale = 480.0 / params.l  # px per m
         self._pivot = (60.0, 230.0)
         self._last_frame_t = -math.inf

@@ -10,6 +10,12 @@ With ``rig=`` the rows are measured and driven through the rig model
 (:class:`~ballbeam_gym.wrappers.RigVectorWrapper`), and ``terminal_observation`` is the measured
 final observation.
 
+At each episode's end the adapter reports the episode as Stable-Baselines3's ``Monitor`` and
+``VecMonitor`` do, ``infos[i]["episode"] = {"r": return, "l": length, "t": seconds}``, so that
+an algorithm logs ``rollout/ep_rew_mean`` and ``rollout/ep_len_mean`` without a wrapper. Wrapped
+in ``VecMonitor`` (as SB3's examples do) nothing is counted twice: ``VecMonitor`` replaces the
+entry with its own, of the same episode.
+
 Example:
     >>> from stable_baselines3 import PPO
     >>> from ballbeam_gym.sb3 import SB3VecEnv
@@ -20,6 +26,7 @@ Example:
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -64,6 +71,10 @@ class SB3VecEnv(VecEnv):
         self.render_mode = venv.render_mode
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
+        # The running episodes, as SB3's Monitor keeps them: return, length, and the clock.
+        self._returns = np.zeros(self.num_envs)
+        self._lengths = np.zeros(self.num_envs, dtype=np.int64)
+        self._t_start = time.time()
 
     @classmethod
     def make(cls, num_envs: int, rig: Mapping[str, Any] | None = None, **kwargs: Any) -> SB3VecEnv:
@@ -94,6 +105,8 @@ class SB3VecEnv(VecEnv):
         self.reset_infos = self._split_infos(infos, np.ones(self.num_envs, dtype=bool))
         self._reset_seeds()
         self._reset_options()
+        self._returns[:] = 0.0
+        self._lengths[:] = 0
         return obs
 
     def set_options(self, options: list[dict] | dict | None = None) -> None:
@@ -128,20 +141,37 @@ class SB3VecEnv(VecEnv):
         self._actions = np.asarray(actions).reshape(self.num_envs, -1)
 
     def step_wait(self) -> VecEnvStepReturn:
-        """Step every env; finished envs are reset, their last observation in the infos."""
+        """Step every env; finished envs are reset, their last observation and episode in the infos.
+
+        Returns:
+            ``(obs, rewards, dones, infos)``; a finished env's info has ``terminal_observation``,
+            ``TimeLimit.truncated`` and ``episode`` (``r`` the return of the float32 rewards
+            returned, ``l`` the steps, ``t`` the seconds since this adapter was built, as SB3's
+            ``Monitor``).
+        """
         assert self._actions is not None, "step_async() must come first"
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        rewards = rewards.astype(np.float32)
         dones = terminated | truncated
+        self._returns += rewards
+        self._lengths += 1
         out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if dones.any():
             final = infos["final_obs"]
+            elapsed = round(time.time() - self._t_start, 6)
             for i in np.flatnonzero(dones):
                 out[i]["terminal_observation"] = final[i]
                 out[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                out[i]["episode"] = {
+                    "r": round(float(self._returns[i]), 6), "l": int(self._lengths[i]),
+                    "t": elapsed,
+                }  # fmt: skip
+            self._returns[dones] = 0.0
+            self._lengths[dones] = 0
             reset = self._split_infos(infos, dones)
             for i in np.flatnonzero(dones):
                 self.reset_infos[i] = reset[i]
-        return obs, rewards.astype(np.float32), dones, out
+        return obs, rewards, dones, out
 
     def close(self) -> None:
         """Close the vector env."""

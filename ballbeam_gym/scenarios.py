@@ -33,11 +33,21 @@ from .disturbances import (
     Disturbance,
     NoDisturbance,
     RandomPulse,
+    check_ticks,
     resolve_disturbance,
 )
 from .integrator import check_integrable, model_code
-from .params import NOMINAL_BALL, SMALL_BALL, Ball, BallBeamParams, resolve_ball
+from .params import (
+    BALL_MASS_RANGE,
+    BALL_RADIUS_RANGE,
+    NOMINAL_BALL,
+    SMALL_BALL,
+    Ball,
+    BallBeamParams,
+    resolve_ball,
+)
 from .references import Constant, Reference, reference_from_dict
+from .validation import describe, flag, integer, real, reals
 
 __all__ = [
     "CASES",
@@ -115,16 +125,19 @@ CASES: dict[int, Case] = {
 
 
 def _case(case: Any) -> Case:
-    if isinstance(case, bool) or not isinstance(case, (int, np.integer)) or int(case) not in CASES:
-        raise ValueError(f"unknown case {case!r}; valid cases are {sorted(CASES)} or None")
-    return CASES[int(case)]
+    try:
+        return CASES[integer(case, "case", low=min(CASES), high=max(CASES))]
+    except ValueError:
+        raise ValueError(
+            f"unknown case {describe(case)}; valid cases are {sorted(CASES)} or None"
+        ) from None
 
 
 def validate_x0(x0: Any, params: BallBeamParams) -> tuple[float, float, float, float]:
     """Check an initial state against the beam and the state bounds.
 
     Args:
-        x0: ``[x1, x2, x3, x4]``.
+        x0: ``[x1, x2, x3, x4]``, real numbers (a list, tuple or array; never strings).
         params: the plant, for the beam length and the stops.
 
     Returns:
@@ -133,19 +146,21 @@ def validate_x0(x0: Any, params: BallBeamParams) -> tuple[float, float, float, f
     Raises:
         ValueError: naming the offending component and its valid range.
     """
-    arr = np.asarray(x0, dtype=np.float64)
-    if arr.shape != (4,):
-        raise ValueError(f"x0 must have 4 components [x1, x2, x3, x4], got shape {arr.shape}")
+    if isinstance(x0, np.ndarray) and x0.ndim == 1 and x0.shape != (4,):
+        raise ValueError(f"x0 must have 4 components [x1, x2, x3, x4], got shape {x0.shape}")
+    if isinstance(x0, (list, tuple)) and len(x0) != 4:
+        raise ValueError(f"x0 must have 4 components [x1, x2, x3, x4], got {describe(x0)}")
+    values = reals(x0, "x0", size=4, finite=False)
     bounds = (
         ("x1", 0.0, params.l, "m (on the beam)"),
         ("x2", -X2_MAX, X2_MAX, "m/s"),
         ("x3", -params.x3_stop, params.x3_stop, "rad (between the beam's stops)"),
         ("x4", -X4_MAX, X4_MAX, "rad/s"),
     )
-    for value, (name, lo, hi, unit) in zip(arr.tolist(), bounds, strict=True):
+    for value, (name, lo, hi, unit) in zip(values, bounds, strict=True):
         if not (math.isfinite(value) and lo <= value <= hi):
             raise ValueError(f"x0 {name} = {value!r} is outside [{lo}, {hi}] {unit}")
-    return tuple(float(v) for v in arr)  # type: ignore[return-value]
+    return values  # type: ignore[return-value]
 
 
 def validate_target(target: Any, params: BallBeamParams) -> float:
@@ -161,41 +176,44 @@ def validate_target(target: Any, params: BallBeamParams) -> float:
     Raises:
         ValueError: unless ``0 < target < l``.
     """
-    valid = isinstance(target, (int, float, np.integer, np.floating)) and not isinstance(
-        target, (bool, np.bool_)
-    )
-    value = float(target) if valid else math.nan
-    if not (math.isfinite(value) and 0.0 < value < params.l):
+    try:
+        return real(target, "target", low=0.0, high=params.l, low_open=True, high_open=True)
+    except ValueError:
         raise ValueError(
             f"target must be a number in (0, {params.l}) m, 'random' or a reference profile, "
-            f"got {target!r}"
-        )
-    return value
+            f"got {describe(target)}"
+        ) from None
 
 
-def validate_reference(target: Any, params: BallBeamParams) -> Reference:
-    """Check a setpoint or a setpoint profile against the beam.
+def validate_reference(
+    target: Any, params: BallBeamParams, horizon_s: float | None = None
+) -> Reference:
+    """Check a setpoint or a setpoint profile against the beam over an episode.
 
     Args:
         target: y_d (m), a :class:`~ballbeam_gym.references.Reference`, or its
             :meth:`~ballbeam_gym.references.Reference.as_dict` form.
         params: the plant, for the beam length.
+        horizon_s: the time of the episode's last step (s); the profile must stay on the beam
+            over ``[0, horizon_s]`` (:meth:`~ballbeam_gym.references.Reference.bounds`). None:
+            at every time.
 
     Returns:
         The profile (a :class:`~ballbeam_gym.references.Constant` for a number).
 
     Raises:
-        ValueError: unless the profile stays inside ``(0, l)``.
+        ValueError: unless the profile stays inside ``(0, l)`` over the episode.
     """
     if isinstance(target, Mapping):
         target = reference_from_dict(dict(target))
     if not isinstance(target, Reference):
         return Constant(validate_target(target, params))
-    lo, hi = target.bounds()
+    lo, hi = target.bounds(horizon_s)
     if not (0.0 < lo and hi < params.l):
+        during = "" if horizon_s is None else f" over the episode's [0, {horizon_s:g}] s"
         raise ValueError(
-            f"target profile {target!r} takes values in [{lo}, {hi}] m; it must stay inside "
-            f"(0, {params.l}) m"
+            f"target profile {target!r} takes values in [{lo}, {hi}] m{during}; it must stay "
+            f"inside (0, {params.l}) m"
         )
     return target
 
@@ -219,37 +237,32 @@ def validate_params(overrides: Any, params: BallBeamParams) -> BallBeamParams:
     if not isinstance(overrides, Mapping):
         raise ValueError(
             f"the params option must be a mapping of fields among {list(EPISODE_PARAM_FIELDS)}, "
-            f"got {overrides!r}"
+            f"got {describe(overrides)}"
         )
     bad = set(overrides) - set(EPISODE_PARAM_FIELDS)
     if bad:
         raise ValueError(
-            f"an episode cannot change the parameter(s) {sorted(bad)}; valid fields are "
+            f"an episode cannot change the parameter(s) {describe(sorted(map(str, bad)))}; valid fields are "
             f"{list(EPISODE_PARAM_FIELDS)} (the beam length, stops and supply define the spaces; "
             "the ball comes from the 'ball' option)"
         )
-    values = {}
-    for name, value in overrides.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise ValueError(f"params[{name!r}] must be a real number, got {value!r}")
-        values[name] = float(value)
+    values = {name: real(value, f"params[{name!r}]") for name, value in overrides.items()}
     return dataclasses.replace(params, **values)
 
 
 def _model(model: Any) -> str:
     if not isinstance(model, str):
-        raise ValueError(f"model must be a model name, got {model!r}")
+        raise ValueError(f"model must be a model name, got {describe(model)}")
     model_code(model)  # raises for an unknown name
     return model
 
 
-def _range(name: str, value: Sequence[float], lo: float, hi: float) -> tuple[float, float]:
-    try:
-        a, b = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair (low, high), got {value!r}") from None
-    if not (math.isfinite(a) and math.isfinite(b) and lo <= a <= b <= hi):
-        raise ValueError(f"{name} must satisfy {lo} <= low <= high <= {hi}, got {value!r}")
+def _range(
+    name: str, value: Sequence[float], lo: float, hi: float, unit: str
+) -> tuple[float, float]:
+    a, b = reals(value, name, size=2, low=lo, high=hi, unit=unit)
+    if a > b:
+        raise ValueError(f"{name} must satisfy {lo} <= low <= high <= {hi}, got {describe(value)}")
     return a, b
 
 
@@ -320,6 +333,12 @@ class ScenarioConfig:
             half-width of ``params``' value (0.15: +-15 %); 0 keeps them.
         model_mix: ``{model: probability}`` to draw the plant's model per reset (probabilities
             summing to 1), or ``None`` to use ``model``.
+        horizon_s: the time of an episode's last step (s), over which setpoint profiles must stay
+            on the beam; None (the default) for every time. The envs pass theirs
+            (:attr:`~ballbeam_gym.env.SimulationSettings.horizon_s`).
+
+    Every number is read by :mod:`ballbeam_gym.validation` (real numbers, never bools or
+    strings; ``randomize_ball`` a bool).
     """
 
     def __init__(
@@ -340,9 +359,13 @@ class ScenarioConfig:
         model: str = "nominal",
         randomize_motor: float = 0.0,
         model_mix: Mapping[str, float] | None = None,
+        horizon_s: float | None = None,
     ) -> None:
         self.params = params
         self._params_ball = params.ball
+        self.horizon_s = (
+            None if horizon_s is None else real(horizon_s, "horizon_s", low=0.0, unit="s")
+        )
         self.case = None if case is None else _case(case).number
         self.x0 = None if x0 is None else validate_x0(x0, params)
         self.ball = None if ball is None else resolve_ball(ball)
@@ -350,13 +373,15 @@ class ScenarioConfig:
         self.reference = (
             Constant(DEFAULT_TARGET)
             if self.target_is_random
-            else validate_reference(target, params)
+            else validate_reference(target, params, self.horizon_s)
         )
         self.disturbance = None if disturbance is None else resolve_disturbance(disturbance)
-        self.randomize_ball = _flag("randomize_ball", randomize_ball)
-        self.ball_mass_range = _range("ball_mass_range", ball_mass_range, 1e-6, 10.0)
-        self.ball_radius_range = _range("ball_radius_range", ball_radius_range, 1e-5, 0.5)
-        self.target_range = _range("target_range", target_range, 1e-6, params.l - 1e-6)
+        self.randomize_ball = flag(randomize_ball, "randomize_ball")
+        self.ball_mass_range = _range("ball_mass_range", ball_mass_range, *BALL_MASS_RANGE, "kg")
+        self.ball_radius_range = _range(
+            "ball_radius_range", ball_radius_range, *BALL_RADIUS_RANGE, "m"
+        )
+        self.target_range = _range("target_range", target_range, 1e-6, params.l - 1e-6, "m")
         low = validate_x0(x0_low, params)
         high = validate_x0(x0_high, params)
         if any(a > b for a, b in zip(low, high, strict=True)):
@@ -364,7 +389,9 @@ class ScenarioConfig:
         self.x0_low = np.array(low)
         self.x0_high = np.array(high)
         self.model = _model(model)
-        self.randomize_motor = _fraction("randomize_motor", randomize_motor)
+        self.randomize_motor = real(
+            randomize_motor, "randomize_motor", low=0.0, high=1.0, high_open=True
+        )
         self.model_mix = _model_mix(model_mix)
         stiffest = params
         if self.randomize_motor > 0.0:  # the most damped motor the draws can give
@@ -387,11 +414,12 @@ class ScenarioConfig:
         """
         options = _NO_OPTIONS if options is None else options
         if not isinstance(options, Mapping):
-            raise ValueError(f"reset options must be a dict, got {options!r}")
+            raise ValueError(f"reset options must be a dict, got {describe(options)}")
         unknown = options.keys() - _RESET_OPTION_SET
         if unknown:
             raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; valid options are {list(RESET_OPTIONS)}"
+                f"unknown reset option(s) {describe(sorted(map(str, unknown)))}; valid options are "
+                f"{list(RESET_OPTIONS)}"
             )
         params = self.params
         has_case = "case" in options
@@ -407,7 +435,7 @@ class ScenarioConfig:
         if "target" in options:
             random_target = isinstance(options["target"], str) and options["target"] == "random"
             if not random_target:
-                reference = validate_reference(options["target"], params)
+                reference = validate_reference(options["target"], params, self.horizon_s)
         plant = validate_params(options["params"], params) if "params" in options else None
         model = _model(options["model"]) if "model" in options else None
         if plant is not None or model is not None:
@@ -436,7 +464,9 @@ class ScenarioConfig:
             The scenario.
 
         Raises:
-            ValueError: for an unknown option key or an invalid value; nothing is drawn then.
+            ValueError: for an unknown option key or an invalid value, nothing drawn then; or
+                for a sampled disturbance out of range (a :class:`RandomPulse` subclass's), after
+                draws (the envs restore their generators).
         """
         o = options if isinstance(options, _Resolved) else self.resolve(options)
         if o.has_case:
@@ -471,6 +501,12 @@ class ScenarioConfig:
             disturbance = the_case.disturbance if the_case else _NO_DISTURBANCE
         if isinstance(disturbance, RandomPulse):
             disturbance = disturbance.sample(rng)
+            if not isinstance(disturbance, Disturbance):
+                raise ValueError(
+                    f"{type(self).__name__}: a RandomPulse's sample() must return a Disturbance, "
+                    f"got {describe(disturbance)}"
+                )
+            check_ticks(disturbance)
         plant = o.params
         if plant is None:
             plant = self.params
@@ -500,35 +536,16 @@ class ScenarioConfig:
         )
 
 
-def _flag(name: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be True or False, got {value!r}")
-    return bool(value)
-
-
-def _fraction(name: str, value: Any) -> float:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    v = float(value) if ok else math.nan
-    if not (0.0 <= v < 1.0):
-        raise ValueError(f"{name} must be a number in [0, 1), got {value!r}")
-    return v
-
-
 def _model_mix(mix: Mapping[str, float] | None) -> tuple[list[str], np.ndarray] | None:
     """``(names, cumulative probabilities)`` of a model mix."""
     if mix is None:
         return None
     if not isinstance(mix, Mapping) or not mix:
         raise ValueError(
-            f"model_mix must be a non-empty {{model: probability}} mapping, got {mix!r}"
+            f"model_mix must be a non-empty {{model: probability}} mapping, got {describe(mix)}"
         )
     names = [_model(m) for m in mix]
-    probs = []
-    for name, p in mix.items():
-        ok = isinstance(p, (int, float, np.integer, np.floating)) and not isinstance(p, bool)
-        if not (ok and math.isfinite(float(p)) and float(p) >= 0.0):
-            raise ValueError(f"model_mix[{name!r}] must be a probability >= 0, got {p!r}")
-        probs.append(float(p))
+    probs = [real(p, f"model_mix[{name!r}]", low=0.0, high=1.0) for name, p in mix.items()]
     if abs(sum(probs) - 1.0) > 1e-9:
         raise ValueError(f"model_mix probabilities must sum to 1, got {sum(probs)!r}")
     cumulative = np.cumsum(probs)

@@ -21,14 +21,18 @@ touch within a coarse control period is charged too). With the defaults every st
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
 from . import _xp as xp
+from .validation import describe, real
 
-__all__ = ["RewardWeights", "observation", "reward", "step_outcome"]
+__all__ = ["MAX_REWARD_WEIGHT", "RewardWeights", "observation", "reward", "step_outcome"]
+
+#: The largest voltage weight, stop penalty and termination penalty: every reward then lies
+#: within about +-3e6, finite in float32 (Stable-Baselines3's reward dtype) with room to spare.
+MAX_REWARD_WEIGHT = 1e6
 
 
 @dataclass(frozen=True)
@@ -39,9 +43,11 @@ class RewardWeights:
         position_scale: length scale of the wide tracking term (m), > 0.
         precision_scale: length scale of the narrow tracking term (m), > 0.
         precision_weight: weight of the narrow term, in [0, 1].
-        voltage_weight: weight of the normalised voltage effort, >= 0.
-        stop_penalty: penalty per step with the beam on a stop, >= 0.
-        termination_penalty: penalty when the ball leaves the beam, >= 0.
+        voltage_weight: weight of the normalised voltage effort, in [0, MAX_REWARD_WEIGHT].
+        stop_penalty: penalty per step with the beam on a stop, in [0, MAX_REWARD_WEIGHT].
+        termination_penalty: penalty when the ball leaves the beam, in [0, MAX_REWARD_WEIGHT].
+
+    Each is a real number (:mod:`ballbeam_gym.validation`), stored as a float.
     """
 
     position_scale: float = 0.05
@@ -52,22 +58,16 @@ class RewardWeights:
     termination_penalty: float = 100.0
 
     def __post_init__(self) -> None:
-        for name in ("position_scale", "precision_scale"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(
-                    f"RewardWeights.{name} must be a finite number > 0 m, got {value!r}"
-                )
-        if not (math.isfinite(self.precision_weight) and 0.0 <= self.precision_weight <= 1.0):
-            raise ValueError(
-                f"RewardWeights.precision_weight must lie in [0, 1], got {self.precision_weight!r}"
-            )
-        for name in ("voltage_weight", "stop_penalty", "termination_penalty"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(
-                    f"RewardWeights.{name} must be a finite number >= 0, got {value!r}"
-                )
+        scale = {"low": 0.0, "low_open": True, "unit": "m"}
+        weight = {"low": 0.0, "high": MAX_REWARD_WEIGHT, "why": "MAX_REWARD_WEIGHT"}
+        bounds: dict[str, dict[str, Any]] = {
+            "position_scale": scale, "precision_scale": scale,
+            "precision_weight": {"low": 0.0, "high": 1.0},
+            "voltage_weight": weight, "stop_penalty": weight, "termination_penalty": weight,
+        }  # fmt: skip
+        for name, limits in bounds.items():
+            value = real(getattr(self, name), f"RewardWeights.{name}", **limits)
+            object.__setattr__(self, name, value)
 
     @classmethod
     def resolve(cls, weights: RewardWeights | Mapping[str, float] | None) -> RewardWeights:
@@ -84,10 +84,13 @@ class RewardWeights:
             names = [f.name for f in fields(cls)]
             unknown = set(weights) - set(names)
             if unknown:
-                raise ValueError(f"unknown reward weight(s) {sorted(unknown)}; valid are {names}")
-            return cls(**{k: float(v) for k, v in weights.items()})
+                raise ValueError(
+                    f"unknown reward weight(s) {describe(sorted(map(str, unknown)))}; valid are "
+                    f"{names}"
+                )
+            return cls(**weights)
         raise ValueError(
-            f"reward_weights must be None, a RewardWeights or a mapping, got {weights!r}"
+            f"reward_weights must be None, a RewardWeights or a mapping, got {describe(weights)}"
         )
 
     def as_tuple(self) -> tuple[float, float, float, float, float, float]:

@@ -15,6 +15,7 @@ from gymnasium.vector.utils import batch_space
 from .env import (
     TERMINATION_NONE,
     SimulationSettings,
+    check_seed,
     observation_bounds,
     resolve_backend,
 )
@@ -24,8 +25,15 @@ from .params import BallBeamParams, Coefficients, ball_coefficients
 from .references import Reference
 from .scenarios import RESET_OPTIONS, Scenario, ScenarioConfig
 from .transition import RewardWeights, observation, step_outcome
+from .validation import describe, integer
 
-__all__ = ["INFO_KEYS", "BallBeamVectorEnv"]
+__all__ = ["INFO_KEYS", "MAX_NUM_ENVS", "BallBeamVectorEnv"]
+
+#: The most rows a vector env may hold: 2^18 = 262 144, 16 times the largest batch the benchmark
+#: runs. A row takes about 1.5 kB once reset (its arrays, its generator, its episode) and 0.2-0.4 ms
+#: to build and reset on one core, so the largest env takes about 0.4 GB and a couple of minutes
+#: to start (docs/limits.md).
+MAX_NUM_ENVS = 2**18
 
 _PER_ENV_KWARGS = ("case", "x0", "ball", "target", "disturbance", "params", "model")
 #: The keys of every ``infos`` of :meth:`BallBeamVectorEnv.reset` and :meth:`BallBeamVectorEnv.step`
@@ -81,7 +89,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
     ``reset(options={"reset_mask": mask})``.
 
     Args:
-        num_envs: number of rows.
+        num_envs: number of rows, an integer in ``[1, MAX_NUM_ENVS]`` (262 144).
         autoreset_mode: an :class:`gymnasium.vector.AutoresetMode` or its value.
         **kwargs: the arguments of :class:`~ballbeam_gym.env.BallBeamEnv` (``render_mode`` only
             ``"rgb_array"``). ``uncertainty`` is called with arrays and runs on the NumPy backend.
@@ -127,18 +135,15 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         backend: str = "auto",
         render_mode: str | None = None,
     ) -> None:
-        if (
-            isinstance(num_envs, (bool, np.bool_))
-            or not isinstance(num_envs, (int, np.integer))
-            or num_envs < 1
-        ):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        n = self.num_envs = int(num_envs)
+        n = self.num_envs = integer(
+            num_envs, "num_envs", low=1, high=MAX_NUM_ENVS,
+            why="MAX_NUM_ENVS: about 1.5 kB and 0.3 ms per row; see docs/limits.md",
+        )  # fmt: skip
         try:
             mode = AutoresetMode(autoreset_mode)
-        except ValueError:
+        except (ValueError, TypeError):
             raise ValueError(
-                f"unknown autoreset_mode {autoreset_mode!r}; valid modes are "
+                f"unknown autoreset_mode {describe(autoreset_mode)}; valid modes are "
                 f"{[m.value for m in AutoresetMode]}"
             ) from None
         self.autoreset_mode = mode
@@ -163,7 +168,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             randomize_ball=randomize_ball, ball_mass_range=ball_mass_range,
             ball_radius_range=ball_radius_range, x0_low=x0_low, x0_high=x0_high,
             target_range=target_range, model=model, randomize_motor=randomize_motor,
-            model_mix=model_mix,
+            model_mix=model_mix, horizon_s=self.horizon_s,
         )  # fmt: skip
         rows = _split(settings, n)
         if rows is None:
@@ -242,17 +247,21 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             ``(observations, infos)``; ``infos`` has :data:`INFO_KEYS` for every row.
 
         Raises:
-            ValueError: for bad seeds or options; no row changes then, and no generator advances.
+            ValueError: for bad seeds or options, or a row whose episode cannot be drawn; no row
+                changes then (state, episode, generator), whichever row is at fault.
         """
         n = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            seeds = [int(seed) + i for i in range(n)]
+        elif isinstance(seed, (list, tuple, np.ndarray)):
+            if len(seed) != n:
+                raise ValueError(f"seed must be None, an int or {n} seeds, got {len(seed)} seeds")
+            seeds = [check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
         else:
-            seeds = list(seed)  # type: ignore[arg-type]
-            if len(seeds) != n:
-                raise ValueError(f"seed must be None, an int or {n} seeds, got {len(seeds)} seeds")
+            first = check_seed(seed)
+            seeds = [first + i for i in range(n)]  # type: ignore[operator]
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"reset options must be a dict, got {describe(options)}")
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:
@@ -271,13 +280,23 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
                 f"unknown reset option(s) {sorted(unknown)}; valid options are {list(RESET_OPTIONS)}"
             )
         per_row = _split(options, n) or [options] * n
-        # Validate every row and every seed first; only then draw and commit.
+        # Validate every row and every seed first, then draw every row's episode (restoring the
+        # generators if a draw fails), and only then commit.
         resolved = [(i, self._configs[i].resolve(per_row[i])) for i in rows]
         generators = {i: seeding.np_random(seeds[i])[0] for i in rows if seeds[i] is not None}
-        for i, r in resolved:
-            rng = generators.get(i, self._rngs[i])
+        kept = {i: self._rngs[i].bit_generator.state for i in rows if seeds[i] is None}
+        drawn = []
+        try:
+            for i, r in resolved:
+                rng = generators.get(i, self._rngs[i])
+                drawn.append((i, rng, self._configs[i].draw(rng, r)))
+        except Exception:
+            for i, state in kept.items():
+                self._rngs[i].bit_generator.state = state
+            raise
+        for i, rng, scenario in drawn:
             self._rngs[i] = rng
-            self._start_row(i, self._configs[i].draw(rng, r))
+            self._start_row(i, scenario)
         self._done[rows] = False
         self._started = True
         infos = self._infos(

@@ -60,11 +60,14 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorWrapper
 
 from ._xp import asin, clip, sign, sin, where
-from .env import resolve_backend
+from .env import observation_bounds, resolve_backend
 from .params import BallBeamParams
+from .validation import describe, flag, integer, real, reals
 from .vector_env import BallBeamVectorEnv
 
 __all__ = [
+    "MAX_DELAY_STEPS",
+    "MAX_ENCODER_CPR",
     "RigActuator",
     "RigSensors",
     "RigVectorWrapper",
@@ -85,6 +88,13 @@ _SENSOR_KEYS = (
 )
 _ACTUATOR_KEYS = ("dead_zone",)
 _RIG_ARGUMENTS = ("adc_bits", "pwm_bits", "noise", "delay_steps", *_SENSOR_KEYS, *_ACTUATOR_KEYS)
+#: The longest computation delay (control periods): the rig's is 0-3. 100 periods are 0.1 s at
+#: 1 ms and 2 s at 20 ms, longer than the ball takes to roll off a tilted beam; the delay line
+#: holds that many commands per row and is walked once per step (docs/limits.md).
+MAX_DELAY_STEPS = 100
+#: The most encoder counts per motor revolution: 2^32, a 32-bit counter (catalogue encoders have
+#: up to 2^24); beyond, the count's angle underflows toward 0 (docs/limits.md).
+MAX_ENCODER_CPR = 2**32
 
 
 # --- the rig's elements, one function each, on floats (one env) or arrays (rows) ------------------
@@ -216,41 +226,25 @@ def _encoder_rows() -> Any:
 
 
 # --- argument checks ------------------------------------------------------------------------------
-def _is_real(value: Any) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-
-def _check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
-    ok = _is_int(value) and value >= lo and (hi is None or value <= hi)
-    if not ok:
-        valid = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
-        raise ValueError(f"{name} must be {valid}, got {value!r}")
-    return int(value)
-
-
-def _check_float(name: str, value: Any, lo: float, *, strict: bool = True) -> float:
-    v = float(value) if _is_real(value) else math.nan
-    if not (math.isfinite(v) and (v > lo if strict else v >= lo)):
-        raise ValueError(
-            f"{name} must be a finite number {'>' if strict else '>='} {lo}, got {value!r}"
-        )
-    return v
-
-
-def _check_bool(name: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be True or False, got {value!r}")
-    return bool(value)
-
-
 def _is_pair(value: Any) -> bool:
     return isinstance(value, (tuple, list, np.ndarray)) and np.shape(value) == (2,)
+
+
+def _delay_steps(value: Any) -> int | tuple[int, int]:
+    """``delay_steps``: an integer or a pair, within ``[0, MAX_DELAY_STEPS]``."""
+    try:
+        if not _is_pair(value):
+            return integer(value, "delay_steps", low=0, high=MAX_DELAY_STEPS)
+        low, high = (integer(v, "delay_steps", low=0, high=MAX_DELAY_STEPS) for v in value)
+        if low > high:
+            raise ValueError("low > high")
+        return low, high
+    except ValueError:
+        raise ValueError(
+            f"delay_steps must be an integer in [0, {MAX_DELAY_STEPS}] or a pair (low, high) of "
+            f"integers with 0 <= low <= high <= {MAX_DELAY_STEPS} (drawn per episode), got "
+            f"{describe(value)} (MAX_DELAY_STEPS; see docs/limits.md)"
+        ) from None
 
 
 def _split_rig_kwargs(
@@ -283,31 +277,39 @@ class _SensorSettings:
         velocity_cutoff_hz: tuple[float, float] = (25.0, 50.0),
         velocity_estimation: bool = True,
     ) -> None:
-        self.adc_bits = _check_int("adc_bits", adc_bits, 1, 24)
+        self.adc_bits = integer(adc_bits, "adc_bits", low=1, high=24)
         if position_range is None:
             lo, hi = 0.0, float(params.l)
         else:
-            ok = _is_pair(position_range) and all(_is_real(v) for v in position_range)
-            lo, hi = (float(v) for v in position_range) if ok else (math.nan, math.nan)
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise ValueError(
-                    "position_range must be None or (low, high), real numbers with low < high in "
-                    f"m, got {position_range!r}"
-                )
+            bad = (
+                "position_range must be None or (low, high), real numbers with low < high in m, "
+                f"got {describe(position_range)}"
+            )
+            if not _is_pair(position_range):
+                raise ValueError(bad)
+            low, high = observation_bounds(params, np.float64)
+            lo, hi = reals(
+                position_range, "position_range", size=2, low=float(low[0]), high=float(high[0]),
+                unit="m", why="inside the observation's x1 bounds, beyond which x1 is clipped",
+            )  # fmt: skip
+            if not lo < hi:
+                raise ValueError(bad)
         self.position_range = (lo, hi)
-        self.noise = _check_bool("noise", noise)
-        self.position_noise_std = _check_float(
-            "position_noise_std", position_noise_std, 0.0, strict=False
+        self.noise = flag(noise, "noise")
+        self.position_noise_std = real(
+            position_noise_std, "position_noise_std", low=0.0, high=float(params.l), unit="m",
+            why="at most the beam's length",
+        )  # fmt: skip
+        self.encoder_cpr = integer(
+            encoder_cpr, "encoder_cpr", low=1, high=MAX_ENCODER_CPR, why="MAX_ENCODER_CPR"
         )
-        self.encoder_cpr = _check_int("encoder_cpr", encoder_cpr, 1)
-        self.velocity_estimation = _check_bool("velocity_estimation", velocity_estimation)
+        self.velocity_estimation = flag(velocity_estimation, "velocity_estimation")
         if not _is_pair(velocity_cutoff_hz):
             raise ValueError(
-                f"velocity_cutoff_hz must be (ball Hz, beam Hz), got {velocity_cutoff_hz!r}"
+                f"velocity_cutoff_hz must be (ball Hz, beam Hz), got {describe(velocity_cutoff_hz)}"
             )
-        self.velocity_cutoff_hz = (
-            _check_float("velocity_cutoff_hz[0]", velocity_cutoff_hz[0], 0.0),
-            _check_float("velocity_cutoff_hz[1]", velocity_cutoff_hz[1], 0.0),
+        self.velocity_cutoff_hz = reals(
+            velocity_cutoff_hz, "velocity_cutoff_hz", size=2, low=0.0, low_open=True, unit="Hz"
         )
         self.position_lsb = (hi - lo) / (2**self.adc_bits - 1)
         self._d_over_l = params.d / params.l
@@ -332,29 +334,18 @@ class _ActuatorSettings:
         delay_steps: int | tuple[int, int] = 0,
     ) -> None:
         self.u_max = float(params.u_max)
-        self.pwm_bits = _check_int("pwm_bits", pwm_bits, 1, 24)
-        self.dead_zone = _check_float("dead_zone", dead_zone, 0.0, strict=False)
-        if self.dead_zone >= self.u_max:
-            raise ValueError(
-                f"dead_zone must lie in [0, u_max = {self.u_max}) V, got {dead_zone!r}"
-            )
-        if _is_int(delay_steps) and delay_steps >= 0:
-            self.delay_steps: int | tuple[int, int] = int(delay_steps)
-            self._delay_range: tuple[int, int] | None = None
-            self._line_length = int(delay_steps)
-        elif (
-            _is_pair(delay_steps)
-            and all(_is_int(v) for v in delay_steps)
-            and 0 <= delay_steps[0] <= delay_steps[1]
-        ):
-            self._delay_range = (int(delay_steps[0]), int(delay_steps[1]))
-            self.delay_steps = self._delay_range
-            self._line_length = self._delay_range[1]
+        self.pwm_bits = integer(pwm_bits, "pwm_bits", low=1, high=24)
+        self.dead_zone = real(
+            dead_zone, "dead_zone", low=0.0, high=self.u_max, high_open=True, unit="V",
+            why="below the supply u_max",
+        )  # fmt: skip
+        self.delay_steps: int | tuple[int, int] = _delay_steps(delay_steps)
+        if isinstance(self.delay_steps, tuple):
+            self._delay_range: tuple[int, int] | None = self.delay_steps
+            self._line_length = self.delay_steps[1]
         else:
-            raise ValueError(
-                "delay_steps must be an integer >= 0 or a pair (low, high) of integers with "
-                f"0 <= low <= high (drawn per episode), got {delay_steps!r}"
-            )
+            self._delay_range = None
+            self._line_length = self.delay_steps
         self.voltage_lsb = self.u_max / (2**self.pwm_bits - 1)
 
 

@@ -6,14 +6,13 @@ x̄_2, x̄_3, x̄_4 smoothed by the first-order filters (15), (37), (45), (53), 
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from ballbeam_gym import _xp as xp
 from ballbeam_gym.dynamics import inverse_inertia
 from ballbeam_gym.params import Coefficients
 
-__all__ = ["check_gains", "low_pass", "voltage_58"]
+__all__ = ["low_pass", "voltage_58"]
 
 #: Lower bound on cos(l x3 / d) in the denominator of (58) (Remark 4). The beam's stops keep
 #: cos(l x3 / d) >= cos(0.95) = 0.58; only an observation past the stops (sensor noise) reaches
@@ -64,32 +63,3 @@ def voltage_58(x1: Any, x2: Any, x3: Any, x4: Any, x4d_dot: Any, v: Any, c: Coef
     cos_lx3d = xp.maximum(xp.cos(c.l_over_d * x3), COS_LX3D_MIN)
     drift = b * cos_x3 * (c.D * x4 * cos_lx3d + c.E + c.F * x1) + b * c.G * x1 * x2 * x4
     return (drift + x4d_dot + v) / (b * c.C * cos_x3 * cos_lx3d)
-
-
-def check_gains(
-    name: str, values: Any, size: int, *, allow_zero: bool = False
-) -> tuple[float, ...]:
-    """Validate a tuple of gains.
-
-    Args:
-        name: the argument's name, for the message.
-        values: the gains.
-        size: how many there must be.
-        allow_zero: whether 0 is allowed (else every gain must be > 0).
-
-    Returns:
-        The gains as floats.
-
-    Raises:
-        ValueError: naming the argument and the valid values.
-    """
-    try:
-        gains = tuple(float(v) for v in values)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {size} numbers, got {values!r}") from None
-    bound = ">= 0" if allow_zero else "> 0"
-    if len(gains) != size or not all(
-        math.isfinite(g) and (g >= 0.0 if allow_zero else g > 0.0) for g in gains
-    ):
-        raise ValueError(f"{name} must be {size} finite numbers {bound}, got {values!r}")
-    return gains

@@ -30,8 +30,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ballbeam_gym import _xp as xp
+from ballbeam_gym.integrator import MAX_CONTROL_PERIOD_S
 from ballbeam_gym.params import BallBeamParams, Coefficients
 from ballbeam_gym.scenarios import X2_OBSERVATION_MAX, X4_OBSERVATION_MAX
+from ballbeam_gym.validation import check_memory, describe, integer, real
 
 __all__ = [
     "OBSERVATION_LIMIT_FACTOR",
@@ -70,20 +72,23 @@ def check_dt(dt: float, name: str = "dt") -> float:
     """Validate a control period.
 
     Args:
-        dt: the period (s), a real number.
+        dt: the period (s), a real number (:func:`ballbeam_gym.validation.real`).
         name: the argument's name, for the message.
 
     Returns:
         It as a float.
 
     Raises:
-        ValueError: unless it is a finite real number > 0 (booleans and strings are not).
+        ValueError: unless it is a real number in ``(0, MAX_CONTROL_PERIOD_S]`` = (0, 1] s
+            (booleans and strings are not), naming the argument.
     """
-    if isinstance(dt, (bool, np.bool_)) or not (
-        isinstance(dt, (int, float, np.integer, np.floating)) and math.isfinite(dt) and dt > 0.0
-    ):
-        raise ValueError(f"{name} must be a finite control period > 0 s, got {dt!r}")
-    return float(dt)
+    try:
+        return real(dt, name, low=0.0, low_open=True, high=MAX_CONTROL_PERIOD_S)
+    except ValueError:
+        raise ValueError(
+            f"{name} must be a finite control period in (0, {MAX_CONTROL_PERIOD_S:g}] s, got "
+            f"{describe(dt)} (MAX_CONTROL_PERIOD_S; see docs/limits.md)"
+        ) from None
 
 
 def observation_limits(params: BallBeamParams) -> tuple[float, ...]:
@@ -210,12 +215,20 @@ class Policy(ABC):
         """A fresh state for ``n_envs`` envs: every row uninitialised.
 
         Args:
-            n_envs: number of rows.
+            n_envs: number of rows, an integer >= 0.
 
         Returns:
             ``(n_envs, len(state_fields))`` zeros.
+
+        Raises:
+            ValueError: for another ``n_envs``, or one whose state would take more than
+                :data:`~ballbeam_gym.validation.MEMORY_LIMIT_BYTES`.
         """
-        return np.zeros((n_envs, len(self.state_fields)), dtype=np.float64)
+        width = len(self.state_fields)
+        if type(n_envs) is not int or n_envs < 0:  # the hot path passes a small int
+            n_envs = integer(n_envs, "n_envs", low=0)
+        check_memory(8 * n_envs * width, f"a state of {n_envs} rows of {width} columns")
+        return np.zeros((n_envs, width), dtype=np.float64)
 
     def predict(
         self,

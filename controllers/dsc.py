@@ -9,8 +9,9 @@ import numpy as np
 
 from ballbeam_gym import _xp as xp
 from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.validation import describe, reals
 
-from ._dsc_common import check_gains, low_pass, voltage_58
+from ._dsc_common import low_pass, voltage_58
 from .base import Controller, next_initialised, reference_derivatives
 from .space import Dimension
 
@@ -40,8 +41,8 @@ class DSC(Controller):
     Args:
         params: the parameters the controller designs with (default: Table I).
         dt: control period (s).
-        k: the gains ``(k1, k2, k3, k4)``; the paper's ``(0.5, 1, 30, 30)``.
-        tau: the filter time constants ``(tau2, tau3, tau4)`` (s); the paper's 0.1 each.
+        k: the gains ``(k1, k2, k3, k4)``, each > 0; the paper's ``(0.5, 1, 30, 30)``.
+        tau: the filter time constants ``(tau2, tau3, tau4)`` (s), each > 0; the paper's 0.1 each.
         on_infeasible: ``"clip"`` or ``"raise"``.
 
     Search space (``search_space``, for ``scripts/tune.py``): the gains k1 in [0.1, 5], k2 in
@@ -72,10 +73,12 @@ class DSC(Controller):
         on_infeasible: str = "clip",
     ) -> None:
         super().__init__(params, dt)
-        self.k = check_gains("k", k, 4)
-        self.tau = check_gains("tau", tau, 3)
+        self.k = reals(k, "DSC k", size=4, low=0.0, low_open=True)
+        self.tau = reals(tau, "DSC tau", size=3, low=0.0, low_open=True, unit="s")
         if on_infeasible not in ("clip", "raise"):
-            raise ValueError(f"on_infeasible must be 'clip' or 'raise', got {on_infeasible!r}")
+            raise ValueError(
+                f"on_infeasible must be 'clip' or 'raise', got {describe(on_infeasible)}"
+            )
         self.on_infeasible = on_infeasible
         self._decay = tuple(math.exp(-self.dt / t) for t in self.tau)
 

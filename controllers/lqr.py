@@ -11,8 +11,8 @@ from scipy.signal import cont2discrete
 from ballbeam_gym.dynamics import equilibrium_voltage
 from ballbeam_gym.integrator import NOMINAL, state_derivative
 from ballbeam_gym.params import BallBeamParams, Coefficients
+from ballbeam_gym.validation import real, reals
 
-from ._dsc_common import check_gains
 from .base import Controller, next_initialised, reference_derivatives
 from .space import Dimension
 
@@ -69,9 +69,9 @@ class LQR(Controller):
     Args:
         params: the parameters the controller designs with (default: Table I).
         dt: control period (s).
-        q: the diagonal of Q.
-        r: R.
-        design_target: the setpoint of the linearisation (m).
+        q: the diagonal of Q, each >= 0.
+        r: R, > 0.
+        design_target: the setpoint of the linearisation (m), in ``(0, l)``.
 
     Search space (``search_space``, for ``scripts/tune.py``): each diagonal entry of Q and R
     within two decades either side of Bryson's values (q1 in [1, 1e4], q2 in [0.25, 2500], q3 in
@@ -100,9 +100,12 @@ class LQR(Controller):
         design_target: float = 0.2,
     ) -> None:
         super().__init__(params, dt)
-        self.q = check_gains("q", q, 4, allow_zero=True)
-        self.r = check_gains("r", (r,), 1)[0]
-        self.design_target = check_gains("design_target", (design_target,), 1)[0]
+        self.q = reals(q, "LQR q", size=4, low=0.0)
+        self.r = real(r, "LQR r", low=0.0, low_open=True)
+        self.design_target = real(
+            design_target, "LQR design_target", low=0.0, low_open=True, high=self.params.l, high_open=True,
+            unit="m", why="on the beam",
+        )  # fmt: skip
         a, b = linearise(self.c, self.design_target)
         ad, bd, *_ = cont2discrete((a, b, np.eye(4), np.zeros((4, 1))), self.dt, method="zoh")
         qm, rm = np.diag(self.q), np.array([[self.r]])

@@ -10,7 +10,9 @@ optional dependency: ``pip install "ballbeam-tsfadsc[mpc]"``.
 from __future__ import annotations
 
 import math
+import re
 import time
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -19,13 +21,21 @@ from scipy.linalg import solve_discrete_are
 from ballbeam_gym.dynamics import equilibrium_voltage
 from ballbeam_gym.integrator import DT_INTERNAL, NOMINAL, SIMPLIFIED, integrate, rk4_step
 from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.validation import describe, integer, mapping, real, reals
 
-from ._dsc_common import check_gains
 from .base import Controller, check_dt
 from .lqr import LQR
 from .space import Dimension
 
-__all__ = ["MEASUREMENTS", "NMPC", "STATUS"]
+__all__ = [
+    "MAX_HORIZON",
+    "MAX_PREDICTION_STEPS",
+    "MAX_RK4_SUBSTEPS",
+    "MAX_SOLVER_ITERATIONS",
+    "MEASUREMENTS",
+    "NMPC",
+    "STATUS",
+]
 
 #: Codes of the ``status`` column: the outcome of the last solve of the row.
 STATUS = {
@@ -44,6 +54,20 @@ MEASUREMENTS = ("mean", "last")
 #: Model codes of the prediction model.
 _MODELS = {"nominal": NOMINAL, "simplified": SIMPLIFIED}
 _NX = 4
+
+# The sizes of the optimal control problem (docs/limits.md). CasADi expands the prediction model
+# into one expression graph of horizon * rk4_substeps RK4 steps, and building the solver takes
+# about 16 ms per step on this project's machines (15 x 2, the default: 0.8 s; 200 x 2: 6.4 s;
+# 100 x 10: 17 s); a solve's time grows with it too.
+#: The longest horizon N (control periods): 4 s at the default 20 ms, 13 times the default.
+MAX_HORIZON = 200
+#: The most RK4 steps per control period: 20 makes the default 20 ms period's step 1 ms, the
+#: env's own; finer steps predict nothing the plant does.
+MAX_RK4_SUBSTEPS = 20
+#: The most RK4 steps over the horizon, ``horizon * rk4_substeps``: about 17 s to build.
+MAX_PREDICTION_STEPS = 1000
+#: The largest iteration limit of one solve; the default is 50, a warm start needs 1-5.
+MAX_SOLVER_ITERATIONS = 10_000
 
 
 def _import_casadi() -> Any:
@@ -196,12 +220,23 @@ class NMPC(Controller):
         model: the prediction model, ``"nominal"`` (7) or ``"simplified"`` (8).
         design_target: the setpoint (m) where the terminal cost is computed.
         solver: ``"fatrop"``, ``"ipopt"`` or ``"sqpmethod"`` (with qrqp).
-        max_iter: the solver's iteration limit; beyond it the fallback acts.
-        solver_options: further options of the CasADi solver plugin (e.g. ``{"tol": 1e-8}``).
+        max_iter: the solver's iteration limit, in ``[1, MAX_SOLVER_ITERATIONS]``; beyond it the
+            fallback acts.
+        solver_options: further options of the solver, on top of the NMPC's own (above): for
+            fatrop and IPOPT the plugin's own options (``{"tol": 1e-8}``), for sqpmethod CasADi's
+            options of ``sqpmethod`` (``"qpsol_options"`` adds to the NMPC's qrqp settings). The
+            iteration limit is ``max_iter``'s alone. Each option is tried on a small problem at
+            construction: a name or a value the solver does not accept is refused there, by name.
+
+    Sizes (docs/limits.md): ``horizon`` in ``[1, MAX_HORIZON]`` = [1, 200], ``rk4_substeps`` in
+    ``[1, MAX_RK4_SUBSTEPS]`` = [1, 20], their product at most ``MAX_PREDICTION_STEPS`` = 1000,
+    all checked before anything is built.
 
     Raises:
         ImportError: without CasADi (or its solver plugin), naming the extra to install.
-        ValueError: for a bad argument, naming it and the valid values.
+        ValueError: for a bad argument, naming it and the valid values; for a solver option the
+            solver refuses, naming the option and CasADi's reason.
+        RuntimeError: when CasADi cannot build the solver from valid arguments, with its reason.
 
     Search space (``search_space``, for ``scripts/tune.py``): the horizon N in [8, 30] periods
     and the diagonal of Q and r, each within a decade and a half either side of the defaults
@@ -254,38 +289,57 @@ class NMPC(Controller):
             )
         #: env steps per control period (the zero-order hold).
         self.hold = round(ratio)
-        self.horizon = _check_int("horizon", horizon, 1)
-        self.rk4_substeps = _check_int("rk4_substeps", rk4_substeps, 1)
-        self.max_iter = _check_int("max_iter", max_iter, 1)
-        self.q = check_gains("q", q, 4, allow_zero=True)
-        self.r = check_gains("r", (r,), 1)[0]
-        self.slack_weights = check_gains("slack_weights", slack_weights, 2)
-        self.x1_margin = check_gains("x1_margin", (x1_margin,), 1, allow_zero=True)[0]
-        self.x3_margin = check_gains("x3_margin", (x3_margin,), 1, allow_zero=True)[0]
-        if not self.x1_margin < 0.5 * p.l:
+        self.horizon = integer(
+            horizon, "NMPC horizon", low=1, high=MAX_HORIZON, why="MAX_HORIZON; docs/limits.md"
+        )
+        self.rk4_substeps = integer(
+            rk4_substeps, "NMPC rk4_substeps", low=1, high=MAX_RK4_SUBSTEPS,
+            why="MAX_RK4_SUBSTEPS; docs/limits.md",
+        )  # fmt: skip
+        steps = self.horizon * self.rk4_substeps
+        if steps > MAX_PREDICTION_STEPS:
             raise ValueError(
-                f"x1_margin must lie in [0, l/2) = [0, {0.5 * p.l}) m, got {x1_margin!r}"
+                f"NMPC horizon * rk4_substeps = {self.horizon} * {self.rk4_substeps} = {steps} RK4 "
+                f"steps must be at most {MAX_PREDICTION_STEPS} (MAX_PREDICTION_STEPS: the solver's "
+                "expression graph grows with it, about 16 ms of building per step; docs/limits.md)"
             )
-        if not self.x3_margin < p.x3_stop:
-            raise ValueError(
-                f"x3_margin must lie in [0, x3_stop) = [0, {p.x3_stop}) rad, got {x3_margin!r}"
-            )
-        kappa = check_gains("estimator_gain", (estimator_gain,), 1, allow_zero=True)[0]
-        if kappa > 1.0:
-            raise ValueError(f"estimator_gain must lie in [0, 1], got {estimator_gain!r}")
-        self.estimator_gain = kappa
-        self.d_max = check_gains("d_max", (d_max,), 1, allow_zero=True)[0]
-        self.design_target = check_gains("design_target", (design_target,), 1)[0]
-        if model not in _MODELS:
-            raise ValueError(f"unknown model {model!r}; valid models are {list(_MODELS)}")
+        self.max_iter = integer(
+            max_iter, "NMPC max_iter", low=1, high=MAX_SOLVER_ITERATIONS,
+            why="MAX_SOLVER_ITERATIONS; docs/limits.md",
+        )  # fmt: skip
+        self.q = reals(q, "NMPC q", size=4, low=0.0)
+        self.r = real(r, "NMPC r", low=0.0, low_open=True)
+        self.slack_weights = reals(
+            slack_weights, "NMPC slack_weights", size=2, low=0.0, low_open=True
+        )
+        self.x1_margin = real(
+            x1_margin, "NMPC x1_margin", low=0.0, high=0.5 * p.l, high_open=True, unit="m",
+            why="[0, l/2)",
+        )  # fmt: skip
+        self.x3_margin = real(
+            x3_margin, "NMPC x3_margin", low=0.0, high=p.x3_stop, high_open=True, unit="rad",
+            why="[0, x3_stop)",
+        )  # fmt: skip
+        self.estimator_gain = real(estimator_gain, "NMPC estimator_gain", low=0.0, high=1.0)
+        self.d_max = real(d_max, "NMPC d_max", low=0.0, unit="V")
+        self.design_target = real(
+            design_target, "NMPC design_target", low=0.0, low_open=True, high=p.l,
+            high_open=True, unit="m", why="on the beam",
+        )  # fmt: skip
+        if not isinstance(model, str) or model not in _MODELS:
+            raise ValueError(f"unknown model {describe(model)}; valid models are {list(_MODELS)}")
         self.model = model
-        if solver not in SOLVERS:
-            raise ValueError(f"unknown solver {solver!r}; valid solvers are {list(SOLVERS)}")
+        if not isinstance(solver, str) or solver not in SOLVERS:
+            raise ValueError(
+                f"unknown solver {describe(solver)}; valid solvers are {list(SOLVERS)}"
+            )
         self.solver = solver
-        if measurement not in MEASUREMENTS:
-            raise ValueError(f"unknown measurement {measurement!r}; valid are {list(MEASUREMENTS)}")
+        if not isinstance(measurement, str) or measurement not in MEASUREMENTS:
+            raise ValueError(
+                f"unknown measurement {describe(measurement)}; valid are {list(MEASUREMENTS)}"
+            )
         self.measurement = measurement
-        self.solver_options = dict(solver_options or {})
+        self.solver_options = _solver_options(solver, solver_options)
         #: When a list, every solver call appends its wall time (s) to it (instrumentation for
         #: :func:`ballbeam_gym.lab.nmpc_timing.solve_time_stats`; not episode state).
         self.solve_log: list[float] | None = None
@@ -409,31 +463,74 @@ class NMPC(Controller):
                 f"this CasADi ({ca.__version__}) has no {self.solver!r} plugin; "
                 f'pip install -U "ballbeam-tsfadsc[mpc]" or choose another of {list(SOLVERS)}'
             )
-        self._nlpsol = ca.nlpsol("nmpc", self.solver, nlp, self._options())
+        self._check_solver_options(ca)
+        equality = [bool(lo == hi) for lo, hi in zip(self._lbg, self._ubg, strict=True)]
+        structure = {"structure_detection": "manual", "equality": equality, **self._structure}
+        try:
+            self._nlpsol = ca.nlpsol(
+                "nmpc", self.solver, nlp, self._options(self.solver_options, structure)
+            )
+        except RuntimeError as err:
+            raise RuntimeError(
+                f"NMPC: CasADi could not build the {self.solver} solver: {_casadi_reason(err)}"
+            ) from err
 
-    def _options(self) -> dict[str, Any]:
-        """The solver plugin's options: silent, bounded iterations, warm-start friendly."""
+    def _options(self, extra: Mapping[str, Any], structure: dict[str, Any]) -> dict[str, Any]:
+        """The solver's options: silent, bounded iterations, warm-start friendly, plus ``extra``.
+
+        Args:
+            extra: options on top of the NMPC's own (the ``solver_options`` argument, checked).
+            structure: fatrop's description of the problem's stages (ignored by the others).
+        """
         common: dict[str, Any] = {"print_time": False, "expand": True}
-        extra = dict(self.solver_options)
         if self.solver == "fatrop":
-            equality = [bool(lo == hi) for lo, hi in zip(self._lbg, self._ubg, strict=True)]
             inner = {"print_level": 0, "tol": 1e-4, "mu_init": 1e-4, "bound_push": 1e-6,
                      "max_iter": self.max_iter, **extra}  # fmt: skip
-            return {**common, "structure_detection": "manual", "equality": equality,
-                    **self._structure, "fatrop": inner}  # fmt: skip
+            return {**common, **structure, "fatrop": inner}
         if self.solver == "ipopt":
             inner = {"print_level": 0, "sb": "yes", "tol": 1e-4, "mu_init": 1e-4,
                      "bound_push": 1e-6, "warm_start_init_point": "yes",
                      "max_iter": self.max_iter, **extra}  # fmt: skip
             return {**common, "ipopt": inner}
+        top = {k: v for k, v in extra.items() if k != "qpsol_options"}
         return {
             **common, "print_header": False, "print_iteration": False, "print_status": False,
             "max_iter": self.max_iter, "tol_pr": 1e-6, "tol_du": 1e-4,
             "convexify_strategy": "eigen-clip", "qpsol": "qrqp",
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                              "error_on_fail": False},
-            **extra,
+                              "error_on_fail": False, **extra.get("qpsol_options", {})},
+            **top,
         }  # fmt: skip
+
+    def _check_solver_options(self, ca: Any) -> None:
+        """Try each of ``solver_options`` on a small problem; refuse by name what CasADi refuses.
+
+        fatrop reads its options only when it solves, and an option it does not know fails that
+        solve after the options before it (alphabetically) were set and before the others were:
+        the first solve falls back and the later ones run without the NMPC's settings. IPOPT and
+        sqpmethod check theirs when built, with CasADi's ``RuntimeError``. A solve of the probe
+        settles all three the same way, before the NMPC's problem is built.
+
+        Raises:
+            ValueError: naming the first option refused and CasADi's reason.
+        """
+        # min u^2 + (x1 - 1)^2 s.t. x1 = x0 + u, x0 = 0: one stage of an optimal control problem.
+        x0, u0, x1 = ca.SX.sym("x0"), ca.SX.sym("u0"), ca.SX.sym("x1")
+        nlp = {"x": ca.vertcat(x0, u0, x1), "f": u0**2 + (x1 - 1) ** 2,
+               "g": ca.vertcat(x1 - x0 - u0, x0)}  # fmt: skip
+        structure = {"structure_detection": "auto", "equality": [True, True]}
+        for key, value in self.solver_options.items():
+            try:
+                probe = ca.nlpsol("probe", self.solver, nlp, self._options({key: value}, structure))
+                probe(x0=0.0, lbg=0.0, ubg=0.0)
+                status = str(probe.stats().get("return_status", ""))
+                if "invalid_option" in status.lower():
+                    raise RuntimeError(f"the solver returned {status}")
+            except RuntimeError as err:
+                raise ValueError(
+                    f"NMPC solver_options[{key!r}] = {describe(value)} is refused by the "
+                    f"{self.solver} solver: {_casadi_reason(err)}"
+                ) from None
 
     # --- one control step ----------------------------------------------------------------------
     def _cold_guess(
@@ -592,7 +689,39 @@ class NMPC(Controller):
         )
 
 
-def _check_int(name: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
+def _solver_options(solver: str, options: Any) -> dict[str, Any]:
+    """The ``solver_options`` argument, checked for its form (the names are probed later)."""
+    if options is None:
+        return {}
+    checked = dict(mapping(options, "NMPC solver_options"))
+    if "max_iter" in checked:
+        raise ValueError(
+            "NMPC solver_options['max_iter'] is the max_iter argument's: use NMPC(max_iter=...)"
+        )
+    if "qpsol_options" in checked:
+        if solver != "sqpmethod":
+            raise ValueError(
+                f"NMPC solver_options['qpsol_options'] belongs to sqpmethod, not {solver}"
+            )
+        checked["qpsol_options"] = dict(
+            mapping(checked["qpsol_options"], "NMPC solver_options['qpsol_options']")
+        )
+    return checked
+
+
+def _casadi_reason(err: RuntimeError) -> str:
+    """The reason of a CasADi error, without its call chain and source paths, with its suggestions."""
+    lines = [re.sub(r"^\S*\.cpp:\d+: ", "", line.strip()) for line in str(err).splitlines()]
+    noise = ("Error in Function::call", "Error calling", ">", "Did you mean", "Use print_options")
+    reasons = [line for line in lines if line and not line.startswith(noise)]
+    if not reasons:
+        return str(err)
+    reason = reasons[0]
+    if (
+        reason.endswith(":") and len(reasons) > 1
+    ):  # 'Assertion "is_double()" failed:' + 'type mismatch'
+        reason = f"{reason} {reasons[1]}"
+    suggestions = re.findall(r'^> "(\w+)"', "\n".join(lines), flags=re.MULTILINE)
+    if suggestions:
+        reason += f" (did you mean one of {suggestions}?)"
+    return reason

@@ -12,8 +12,8 @@ from ballbeam_gym.dynamics import (
     lever_cos_theta,
 )
 from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.validation import real
 
-from ._dsc_common import check_gains
 from .base import Controller, next_initialised, reference_derivatives
 from .space import Dimension
 
@@ -54,10 +54,10 @@ class SMC(Controller):
     Args:
         params: the parameters the controller designs with (default: Table I).
         dt: control period (s).
-        pole: the sliding dynamics' triple pole p (rad/s).
-        k: linear reaching gain (1/s).
-        eta: switching gain (rad/s^2).
-        phi: boundary layer of the saturation (rad/s).
+        pole: the sliding dynamics' triple pole p (rad/s), > 0.
+        k: linear reaching gain (1/s), > 0.
+        eta: switching gain (rad/s^2), > 0.
+        phi: boundary layer of the saturation (rad/s), > 0.
 
     Search space (``search_space``, for ``scripts/tune.py``): the sliding poles p in [1.5, 8]
     rad/s, the reaching gains k in [2, 100] 1/s and eta in [0.1, 20] rad/s^2, the boundary layer
@@ -86,9 +86,10 @@ class SMC(Controller):
         phi: float = 0.01,
     ) -> None:
         super().__init__(params, dt)
-        self.pole, self.k, self.eta, self.phi = check_gains(
-            "(pole, k, eta, phi)", (pole, k, eta, phi), 4
-        )
+        self.pole = real(pole, "SMC pole", low=0.0, low_open=True, unit="rad/s")
+        self.k = real(k, "SMC k", low=0.0, low_open=True, unit="1/s")
+        self.eta = real(eta, "SMC eta", low=0.0, low_open=True, unit="rad/s^2")
+        self.phi = real(phi, "SMC phi", low=0.0, low_open=True, unit="rad/s")
         a = self.c.A * self.c.g
         p = self.pole
         self.gamma = (3.0 * p, -3.0 * p * p / a, -(p**3) / a)

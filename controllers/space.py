@@ -14,6 +14,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from ballbeam_gym.validation import flag, integer, real
+
 __all__ = ["Dimension", "build_kwargs", "space_bounds"]
 
 
@@ -23,8 +25,9 @@ class Dimension:
 
     Attributes:
         name: its name in a study (``"k1"``).
-        low: the lower bound (in the argument's unit).
-        high: the upper bound.
+        low: the lower bound (in the argument's unit), a real number (an integer for an integer
+            dimension).
+        high: the upper bound, > low.
         log: sample on a log scale (a gain spanning decades).
         argument: the constructor argument it sets (``"k"``).
         index: the element of a tuple argument it sets, or None for a scalar argument.
@@ -40,12 +43,23 @@ class Dimension:
     integer: bool = False
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
-            raise ValueError(
-                f"dimension {self.name!r} needs finite low < high, got {self.low}, {self.high}"
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a dimension's name must be a non-empty string, got {self.name!r}")
+        object.__setattr__(self, "log", flag(self.log, f"dimension {self.name!r} log"))
+        object.__setattr__(self, "integer", flag(self.integer, f"dimension {self.name!r} integer"))
+        read = integer if self.integer else real
+        low = read(self.low, f"dimension {self.name!r} low")
+        high = read(self.high, f"dimension {self.name!r} high")
+        if not low < high:
+            raise ValueError(f"dimension {self.name!r} needs low < high, got {low}, {high}")
+        if self.log and low <= 0.0:
+            raise ValueError(f"log dimension {self.name!r} needs low > 0, got {low}")
+        if self.index is not None:
+            object.__setattr__(
+                self, "index", integer(self.index, f"dimension {self.name!r} index", low=0)
             )
-        if self.log and self.low <= 0.0:
-            raise ValueError(f"log dimension {self.name!r} needs low > 0, got {self.low}")
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
         if not self.argument:
             object.__setattr__(self, "argument", self.name)
 
@@ -66,7 +80,8 @@ def build_kwargs(
         The keyword arguments (tuples as tuples).
 
     Raises:
-        ValueError: for a value outside its dimension's range or an unknown dimension.
+        ValueError: for a value that is not a real number (an integer for an integer dimension),
+            one outside its dimension's range, or an unknown dimension.
     """
     dims = {d.name: d for d in space}
     unknown = set(values) - set(dims)
@@ -82,11 +97,11 @@ def build_kwargs(
     kwargs: dict[str, Any] = {}
     for name, value in values.items():
         d = dims[name]
-        v = int(value) if d.integer else float(value)
-        if not d.low <= v <= d.high:
-            raise ValueError(
-                f"{cls.__name__} dimension {name} = {value!r} is outside [{d.low}, {d.high}]"
-            )
+        label, why = f"{cls.__name__} dimension {name}", "outside the search space"
+        if d.integer:
+            v: float = integer(value, label, low=int(d.low), high=int(d.high), why=why)
+        else:
+            v = real(value, label, low=d.low, high=d.high, why=why)
         if d.index is None:
             kwargs[d.argument] = v
         else:
@@ -103,6 +118,7 @@ def space_bounds(space: Sequence[Dimension]) -> list[dict[str, Any]]:
     controller at each point.
     """
     mid = {d.name: (math.sqrt(d.low * d.high) if d.log else 0.5 * (d.low + d.high)) for d in space}
+    mid = {d.name: round(mid[d.name]) if d.integer else mid[d.name] for d in space}
     points = []
     for d in space:
         for bound in (d.low, d.high):

@@ -8,8 +8,9 @@ from typing import Any, ClassVar
 from ballbeam_gym import _xp as xp
 from ballbeam_gym.fuzzy import OMEGA, ts_coefficients
 from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.validation import describe, real, reals
 
-from ._dsc_common import check_gains, low_pass, voltage_58
+from ._dsc_common import low_pass, voltage_58
 from .base import Controller, next_initialised, reference_derivatives
 from .space import Dimension
 
@@ -123,35 +124,39 @@ class TSFADSC(Controller):
         rho_max: tuple[float, float, float, float] = (0.25, 0.15, 0.025, 0.5),
     ) -> None:
         super().__init__(params, dt)
-        self.omega = check_gains("omega", (omega,), 1)[0]
-        self.k = check_gains("k", k, 4)
-        self.tau = check_gains("tau", tau, 3)
-        self.beta = check_gains("beta", beta, 4, allow_zero=True)
-        self.rho0 = check_gains("rho0", rho0, 4, allow_zero=True)
+        self.omega = real(omega, "TSFADSC omega", low=0.0, low_open=True, unit="rad/s")
+        self.k = reals(k, "TSFADSC k", size=4, low=0.0, low_open=True)
+        self.tau = reals(tau, "TSFADSC tau", size=3, low=0.0, low_open=True, unit="s")
+        self.beta = reals(beta, "TSFADSC beta", size=4, low=0.0)
+        self.rho0 = reals(rho0, "TSFADSC rho0", size=4, low=0.0)
         if switching not in SWITCHING:
-            raise ValueError(f"unknown switching {switching!r}; valid values are {list(SWITCHING)}")
+            raise ValueError(
+                f"unknown switching {describe(switching)}; valid values are {list(SWITCHING)}"
+            )
         self.switching = switching
-        self.boundary_layer = check_gains("boundary_layer", boundary_layer, 4)
-        if x3_command_limit == "stops":
-            x3_command_limit = self.params.x3_stop
+        self.boundary_layer = reals(
+            boundary_layer, "TSFADSC boundary_layer", size=4, low=0.0, low_open=True
+        )
+        stop = self.params.x3_stop
+        if isinstance(x3_command_limit, str) and x3_command_limit == "stops":
+            x3_command_limit = stop
         if x3_command_limit is not None:
-            x3_command_limit = check_gains("x3_command_limit", (x3_command_limit,), 1)[0]
-            if x3_command_limit > self.params.x3_stop:
-                raise ValueError(
-                    f"x3_command_limit must lie in (0, x3_stop = {self.params.x3_stop}] rad or be "
-                    f"None, got {x3_command_limit!r}"
-                )
+            x3_command_limit = real(
+                x3_command_limit, "TSFADSC x3_command_limit", low=0.0, low_open=True, high=stop, unit="rad",
+                why=f"x3_stop = {stop} rad at most; or 'stops', or None",
+            )  # fmt: skip
         self.x3_command_limit = x3_command_limit
         if adaptation not in ADAPTATION:
             raise ValueError(
-                f"unknown adaptation {adaptation!r}; valid values are {list(ADAPTATION)}"
+                f"unknown adaptation {describe(adaptation)}; valid values are {list(ADAPTATION)}"
             )
         self.adaptation = adaptation
-        self.sigma = check_gains("sigma", (sigma,), 1)[0]
-        self.dead_zone = check_gains(
-            "dead_zone", self.boundary_layer if dead_zone is None else dead_zone, 4, allow_zero=True
-        )
-        self.rho_max = check_gains("rho_max", rho_max, 4)
+        self.sigma = real(sigma, "TSFADSC sigma", low=0.0, low_open=True, unit="1/s")
+        self.dead_zone = reals(
+            self.boundary_layer if dead_zone is None else dead_zone, "TSFADSC dead_zone", size=4,
+            low=0.0,
+        )  # fmt: skip
+        self.rho_max = reals(rho_max, "TSFADSC rho_max", size=4, low=0.0, low_open=True)
         self._decay = tuple(math.exp(-self.dt / t) for t in self.tau)
 
     def initial_state(self, n_envs: int = 1) -> Any:

@@ -17,7 +17,10 @@ and where they came from (``scripts/tune.py`` writes them; see the README, "Fair
 The shipped ones live in ``controllers/configs/<name>.json`` and load by name (``smc-tuned``)
 through the policy resolver (:func:`ballbeam_gym.agents.resolve.resolve_policy`); any other file loads by path.
 The files hold plain JSON, so loading one runs no code. The defaults of every controller stay the
-paper's (or, for SMC, LQR and NMPC, this project's documented ones).
+paper's (or, for SMC, LQR and NMPC, this project's documented ones). Every field is checked when a
+file loads: ``format`` the integer 1, ``controller`` a name, ``params`` an object whose numbers go
+through the controller's own checks (:mod:`ballbeam_gym.validation`: ``"4"`` and ``true`` are not
+numbers), ``provenance`` an object.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 from typing import Any
+
+from ballbeam_gym.validation import describe, integer, mapping
 
 __all__ = ["CONFIGS_DIR", "FORMAT", "load_tuned", "load_tuned_file", "tuned_names", "write_tuned"]
 
@@ -53,18 +58,22 @@ def _build(
             f"tuned configuration {source}: unknown field(s) {sorted(unknown)}, missing "
             f"{sorted(missing)}; the fields are {sorted(_KEYS)}"
         )
-    if data["format"] != FORMAT:
-        raise ValueError(
-            f"tuned configuration {source}: format {data['format']!r}, expected {FORMAT}"
-        )
+    version = integer(data["format"], f"tuned configuration {source}: format")
+    if version != FORMAT:
+        raise ValueError(f"tuned configuration {source}: format {version}, expected {FORMAT}")
     name = data["controller"]
-    if name not in CONTROLLERS:
+    if not isinstance(name, str) or name not in CONTROLLERS:
         raise ValueError(
-            f"tuned configuration {source}: unknown controller {name!r}; valid are {sorted(CONTROLLERS)}"
+            f"tuned configuration {source}: unknown controller {describe(name)}; valid are "
+            f"{sorted(CONTROLLERS)}"
         )
-    params = data["params"]
-    if not isinstance(params, dict):
-        raise ValueError(f"tuned configuration {source}: params must be an object, got {params!r}")
+    for field in ("name", "provenance"):
+        if field in data and not isinstance(data[field], str if field == "name" else dict):
+            kind = "a string" if field == "name" else "an object"
+            raise ValueError(
+                f"tuned configuration {source}: {field} must be {kind}, got {describe(data[field])}"
+            )
+    params = mapping(data["params"], f"tuned configuration {source}: params")
     kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in {**params, **overrides}.items()}
     try:
         controller = CONTROLLERS[name](dt=dt, **kwargs)

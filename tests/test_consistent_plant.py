@@ -49,7 +49,9 @@ def test_model_name_and_rotor_inertia_parameter():
     assert P.J_m == 1.1e-5 and C.J_m_n2 == pytest.approx(1.1e-5 * 4.2**2)
     assert P0.coefficients().J_m_n2 == 0.0  # 0 neglects the rotor and is accepted
     for bad in (-1e-6, math.nan, math.inf):
-        with pytest.raises(ValueError, match="J_m must be a finite number >= 0"):
+        with pytest.raises(
+            ValueError, match=r"BallBeamParams\.J_m must be a finite real number >= 0 kg m\^2"
+        ):
             dataclasses.replace(P, J_m=bad)
 
 

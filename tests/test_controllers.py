@@ -143,15 +143,20 @@ def test_bad_input_raises(cls):
 
 
 def test_bad_gains_raise():
-    with pytest.raises(ValueError, match=r"k must be 4 finite numbers > 0"):
+    with pytest.raises(ValueError, match=r"TSFADSC k must be a sequence of 4 real numbers, got 3"):
         TSFADSC(k=(0.5, 1.0, 30.0))
     with pytest.raises(ValueError, match=r"valid values are \['saturation', 'sign'\]"):
         TSFADSC(switching="tanh")
-    with pytest.raises(ValueError, match=r"x3_command_limit must lie in \(0, x3_stop = 0.095\]"):
+    with pytest.raises(
+        ValueError,
+        match=r"TSFADSC x3_command_limit must be a finite real number in \(0, 0\.095\] rad",
+    ):
         TSFADSC(x3_command_limit=0.2)
     with pytest.raises(ValueError, match="on_infeasible must be 'clip' or 'raise'"):
         DSC(on_infeasible="warn")
-    with pytest.raises(ValueError, match=r"tau must be 3 finite numbers > 0"):
+    with pytest.raises(
+        ValueError, match=r"DSC tau\[1\] must be a finite real number > 0 s, got 0\.0"
+    ):
         DSC(tau=(0.1, 0.0, 0.1))
 
 

@@ -157,10 +157,13 @@ def test_non_real_actions_are_refused_and_change_nothing(kind, action):
     [
         ({"randomize_ball": "no"}, r"randomize_ball must be True or False, got 'no'"),
         ({"randomize_ball": 1}, r"randomize_ball must be True or False"),
-        ({"frame_skip": 2.0}, r"frame_skip must be an integer >= 1, got 2\.0"),
-        ({"frame_skip": True}, r"frame_skip must be an integer >= 1, got True"),
-        ({"episode_seconds": "20"}, r"episode_seconds must be a real number, got '20'"),
-        ({"omega": 1j}, r"omega must be a real number"),
+        ({"frame_skip": 2.0}, r"frame_skip must be an integer in \[1, 1000\], got 2\.0"),
+        ({"frame_skip": True}, r"frame_skip must be an integer in \[1, 1000\], got True"),
+        (
+            {"episode_seconds": "20"},
+            r"episode_seconds must be a finite real number in \[0\.001, 3600\] s, got '20'",
+        ),
+        ({"omega": 1j}, r"omega must be a finite real number > 0 rad/s, got 1j"),
     ],
 )
 def test_constructor_arguments_of_the_wrong_type_are_refused_by_name(kind, kwargs, message):
@@ -297,7 +300,9 @@ def test_a_period_the_agent_cannot_hold_blames_dt_not_the_files(dt):
 
 @pytest.mark.parametrize("dt", ["0.02", -0.001, NAN, True, None])
 def test_a_dt_that_is_no_period_is_refused_by_name(dt):
-    with pytest.raises(ValueError, match=r"^dt must be a finite control period > 0 s") as err:
+    with pytest.raises(
+        ValueError, match=r"^dt must be a finite control period in \(0, 1\] s"
+    ) as err:
         ballbeam_gym.agents.load("sac", dt=dt)
     assert not isinstance(err.value, PolicyFileError)
 

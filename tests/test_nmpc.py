@@ -218,21 +218,25 @@ def test_bad_arguments_raise_naming_the_value():
         NMPC(dt=0.003)
     with pytest.raises(ValueError, match="dt must be a finite control period"):
         NMPC(dt=0.0)
-    with pytest.raises(ValueError, match=r"horizon must be an integer >= 1, got 0"):
+    with pytest.raises(ValueError, match=r"NMPC horizon must be an integer in \[1, 200\], got 0"):
         NMPC(horizon=0)
     with pytest.raises(ValueError, match=r"valid solvers are \['fatrop', 'ipopt', 'sqpmethod'\]"):
         NMPC(solver="snopt")
     with pytest.raises(ValueError, match=r"valid models are \['nominal', 'simplified'\]"):
         NMPC(model="fuzzy")
-    with pytest.raises(ValueError, match=r"estimator_gain must lie in \[0, 1\], got 2"):
+    with pytest.raises(
+        ValueError, match=r"NMPC estimator_gain must be a finite real number in \[0, 1\], got 2"
+    ):
         NMPC(estimator_gain=2)
     with pytest.raises(
         ValueError, match=r"unknown measurement 'median'; valid are \['mean', 'last'\]"
     ):
         NMPC(measurement="median")
-    with pytest.raises(ValueError, match=r"x3_margin must lie in \[0, x3_stop\)"):
+    with pytest.raises(
+        ValueError, match=r"NMPC x3_margin must be a finite real number in \[0, 0\.095\) rad"
+    ):
         NMPC(x3_margin=0.1)
-    with pytest.raises(ValueError, match=r"q must be 4 finite numbers >= 0"):
+    with pytest.raises(ValueError, match=r"NMPC q must be a sequence of 4 real numbers, got 2"):
         NMPC(q=(1.0, 2.0))
     with pytest.raises(ValueError, match=r"shape \(5,\) or \(n_envs, 5\)"):
         NMPC(horizon=2).predict(np.zeros(4))

@@ -60,7 +60,9 @@ def test_frozen_and_overridable_per_field():
     "field,value", [("m_B", 0.0), ("m_B", -0.01), ("R", math.nan), ("l", math.inf), ("u_max", 0.0)]
 )
 def test_non_positive_parameters_raise(field, value):
-    with pytest.raises(ValueError, match=f"{field} must be a finite number > 0"):
+    with pytest.raises(
+        ValueError, match=rf"BallBeamParams\.{field} must be a finite real number > 0"
+    ):
         dataclasses.replace(BallBeamParams(), **{field: value})
 
 
@@ -76,5 +78,7 @@ def test_resolve_ball_forms_and_errors():
         resolve_ball("large")
     with pytest.raises(ValueError, match="needs the keys 'mass' and 'radius'"):
         resolve_ball({"mass": 0.03})
-    with pytest.raises(ValueError, match=r"Ball\.mass must be a finite number > 0"):
+    with pytest.raises(
+        ValueError, match=r"Ball\.mass must be a finite real number in \[1e-06, 10\] kg, got -0\.03"
+    ):
         resolve_ball({"mass": -0.03, "radius": 0.01})

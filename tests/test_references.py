@@ -70,12 +70,15 @@ def test_a_float_gives_the_value_of_the_array_path_and_dicts_rebuild_the_profile
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda: Sine(0.2, -0.01, 5.0), "amplitude must be >= 0"),
-        (lambda: Sine(0.2, 0.01, 0.0), "period must be > 0"),
-        (lambda: Sine(0.2, math.nan, 5.0), "must be finite"),
-        (lambda: Sine(True, 0.01, 5.0), "must be a real number"),
+        (lambda: Sine(0.2, -0.01, 5.0), r"Sine\.amplitude must be a finite real number >= 0 m"),
+        (lambda: Sine(0.2, 0.01, 0.0), r"Sine\.period must be a finite real number > 0 s"),
+        (lambda: Sine(0.2, math.nan, 5.0), r"Sine\.amplitude must be a finite real number"),
+        (
+            lambda: Sine(True, 0.01, 5.0),
+            r"Sine\.center must be a finite real number \(m\), got True",
+        ),
         (lambda: Square(0.25, 0.15, 5.0), "low <= high"),
-        (lambda: Square(0.15, 0.25, 5.0, start_high="yes"), "must be a bool"),
+        (lambda: Square(0.15, 0.25, 5.0, start_high="yes"), "start_high must be True or False"),
         (lambda: Ramp(0.1, 0.2, 3.0, 3.0), "t_start < t_end"),
         (lambda: Ramp(0.1, 0.2, -1.0, 3.0), "t_start < t_end"),
         (lambda: reference_from_dict({"kind": "chirp"}), "unknown reference kind"),

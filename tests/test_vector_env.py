@@ -213,7 +213,7 @@ def test_bad_options_and_arguments():
         vec.reset(options={"case": [1, 2]})
     with pytest.raises(ValueError, match="valid cases are"):
         vec.reset(options={"case": [1, 2, 7]})
-    with pytest.raises(ValueError, match="num_envs must be an integer >= 1"):
+    with pytest.raises(ValueError, match=r"num_envs must be an integer in \[1, 262144\]"):
         BallBeamVectorEnv(0)
     with pytest.raises(ValueError, match="valid modes are"):
         BallBeamVectorEnv(2, autoreset_mode="sometimes")
