@@ -260,7 +260,7 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
     | Parameter           | Type                  | Default        | Description |
     |---------------------|-----------------------|----------------|-------------|
     | ``model``           | str                   | "nominal"      | (7); "simplified" (8), "fuzzy" (26), "consistent" |
-    | ``frame_skip``      | int                   | 1              | 1 ms internal steps per control period |
+    | ``frame_skip``      | int                   | 1              | 1 ms internal steps per control period, 1-1000 |
     | ``case``            | int or None           | None           | the paper's case 1-4 |
     | ``x0``              | sequence or None      | None           | fixed initial state [x1, x2, x3, x4] |
     | ``ball``            | str, dict, Ball, None | None           | ``"nominal"``, ``"small"``, ``{"mass": kg, "radius": m}`` |
@@ -277,10 +277,15 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
     | ``params``          | BallBeamParams        | Table I        | the plant, its stops and supply |
     | ``omega``           | float                 | 0.6            | T-S sector bound on \|x4\| (rad/s), ``model="fuzzy"`` |
     | ``uncertainty``     | callable or None      | None           | ``f(t, x, u) -> (df1, df2, df3, df4)`` added to x' (27) |
-    | ``episode_seconds`` | float                 | 20.0           | truncation time (s) |
+    | ``episode_seconds`` | float                 | 20.0           | truncation time (s), dt to 3600 |
     | ``reward_weights``  | RewardWeights or dict | defaults       | see Rewards; a dict sets some fields |
     | ``backend``         | str                   | ``"auto"``     | ``"numba"`` when installed, else ``"python"``; same results |
     | ``render_mode``     | str or None           | None           | ``"rgb_array"`` or ``"human"`` |
+
+    Every number, here and in the reset options, is read by :mod:`ballbeam_gym.validation`: a real
+    number (Python or NumPy, never a bool or a string), an integer where one is needed; a bad
+    one raises ``ValueError`` naming it. The sizes are bounded (``frame_skip <= MAX_FRAME_SKIP``,
+    ``episode_seconds <= MAX_EPISODE_SECONDS``; every limit and its reason: ``docs/limits.md``).
 
     ## Version History
 

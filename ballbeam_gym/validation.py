@@ -19,8 +19,8 @@ closed), so that one call states the whole contract of a field. The error is a `
 names the field, says what it must be and shows the value it got, e.g.::
 
     DSC k[2] must be a finite real number > 0, got '3'
-    num_envs must be an integer in [1, 262144], got 10000000 (the vector env holds about 1.5 kB
-    per row; see docs/limits.md)
+    num_envs must be an integer in [1, 262144], got 10000000 (MAX_NUM_ENVS: about 3 kB and
+    0.27 ms per row; see docs/limits.md)
 
 Messages are cheap to build whatever the value: an integer of thousands of digits is described by
 its size, a long string or sequence is shortened, so a refusal never costs more than the value.

@@ -30,9 +30,9 @@ from .validation import describe, integer
 __all__ = ["INFO_KEYS", "MAX_NUM_ENVS", "BallBeamVectorEnv"]
 
 #: The most rows a vector env may hold: 2^18 = 262 144, 16 times the largest batch the benchmark
-#: runs. A row takes about 1.5 kB once reset (its arrays, its generator, its episode) and 0.2-0.4 ms
-#: to build and reset on one core, so the largest env takes about 0.4 GB and a couple of minutes
-#: to start (docs/limits.md).
+#: runs. Measured on one core, a row takes about 3 kB of resident memory at its peak (its arrays,
+#: generator and episode) and 0.27 ms to build and reset, so the largest env takes about 0.8 GB
+#: and 70 s to start (docs/limits.md).
 MAX_NUM_ENVS = 2**18
 
 _PER_ENV_KWARGS = ("case", "x0", "ball", "target", "disturbance", "params", "model")
@@ -137,7 +137,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
     ) -> None:
         n = self.num_envs = integer(
             num_envs, "num_envs", low=1, high=MAX_NUM_ENVS,
-            why="MAX_NUM_ENVS: about 1.5 kB and 0.3 ms per row; see docs/limits.md",
+            why="MAX_NUM_ENVS: about 3 kB and 0.27 ms per row; see docs/limits.md",
         )  # fmt: skip
         try:
             mode = AutoresetMode(autoreset_mode)

@@ -36,6 +36,8 @@ def linearise(
     Returns:
         ``A`` of shape (4, 4) and ``B`` of shape (4, 1).
     """
+    x1_eq = real(x1_eq, "linearise x1_eq", unit="m")
+    step = real(step, "linearise step", low=0.0, low_open=True)
     x_eq = np.array([x1_eq, 0.0, 0.0, 0.0])
     u_eq = float(equilibrium_voltage(x1_eq, 0.0, c))
 

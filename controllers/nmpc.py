@@ -678,7 +678,9 @@ class NMPC(Controller):
             ``(x, u)``: the predicted states ``(N + 1, 4)`` and voltages ``(N,)`` of the last
             successful solve (zeros before the first).
         """
-        flat = np.atleast_2d(state)[row, self._guess_start :]
+        rows = np.atleast_2d(state)
+        row = integer(row, "row", low=0, high=rows.shape[0] - 1)
+        flat = rows[row, self._guess_start :]
         n = self.horizon
         return flat[: (n + 1) * _NX].reshape(n + 1, _NX), flat[(n + 1) * _NX :]
 

@@ -5,7 +5,9 @@ from numpy.testing import assert_array_equal
 pytest.importorskip("stable_baselines3")
 
 from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.vec_env import VecMonitor
 
 from ballbeam_gym import BallBeamEnv
@@ -164,3 +166,62 @@ def test_rig_adapter_arguments():
         SB3VecEnv.make(2, rig={"noise": "yes"})
     with pytest.raises(ValueError, match="SAME_STEP"):
         SB3VecEnv(RigVectorWrapper(BallBeamVectorEnv(2)))
+
+
+# --- episode statistics, as SB3's Monitor reports them (issue 19) -------------------------------
+def test_finished_episodes_are_reported_as_monitor_does():
+    venv = SB3VecEnv.make(2, x0=[0.2, 0, 0, 0], episode_seconds=0.05, frame_skip=10)
+    venv.reset()
+    returns, steps, reported = np.zeros(2), 0, []
+    for _ in range(12):
+        _, rewards, dones, infos = venv.step(np.full((2, 1), 2.15))
+        returns += rewards
+        steps += 1
+        assert all(
+            ("episode" in info) == bool(done) for info, done in zip(infos, dones, strict=True)
+        )
+        if dones.any():
+            reported.append([info["episode"] for info in infos])
+            assert [e["l"] for e in reported[-1]] == [steps, steps] == [5, 5]
+            assert [e["r"] for e in reported[-1]] == pytest.approx(returns.tolist(), abs=1e-5)
+            assert all(e["t"] >= 0.0 for e in reported[-1])
+            returns, steps = np.zeros(2), 0
+    assert len(reported) == 2  # two episodes of five steps in twelve steps
+
+
+class _EpisodeCount(BaseCallback):
+    """Counts the episodes that end during learning."""
+
+    episodes = 0
+
+    def _on_step(self):
+        self.episodes += int(np.sum(self.locals["dones"]))
+        return True
+
+
+class _Records(KVWriter):
+    """Keeps every record the logger dumps."""
+
+    def __init__(self):
+        self.records = []
+
+    def write(self, key_values, key_excluded, step=0):
+        self.records.append(dict(key_values))
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("wrap", [False, True], ids=["plain", "VecMonitor"])
+def test_ppo_logs_episode_returns_once_with_or_without_vecmonitor(wrap):
+    venv = SB3VecEnv.make(4, frame_skip=20, episode_seconds=0.1, randomize_ball=True)
+    venv = VecMonitor(venv) if wrap else venv
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    records, count = _Records(), _EpisodeCount()
+    model.set_logger(Logger(folder=None, output_formats=[records]))
+    model.learn(128, callback=count)  # 32 steps of each of 4 envs: 6 episodes of 5 steps each
+    assert count.episodes == 24
+    assert len(model.ep_info_buffer) == count.episodes  # one entry per episode, never two
+    logged = [r for r in records.records if "rollout/ep_rew_mean" in r]
+    assert len(logged) == 2 and all(np.isfinite(r["rollout/ep_rew_mean"]) for r in logged)
+    assert all(r["rollout/ep_len_mean"] == 5 for r in logged)
