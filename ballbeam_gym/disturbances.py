@@ -47,7 +47,7 @@ __all__ = [
 ]
 
 _NEVER = 2**62  # an end tick no episode reaches
-#: The largest force a profile may apply (N): 360 times the nominal ball's weight (0.28 N), 2500
+#: The largest force a profile may apply (N): 360 times the nominal ball's weight (0.28 N), 3300
 #: times case 4's pulse. 100 N for 1 ms already moves a nominal ball 2.5 m/s; beyond, the only
 #: news a force can bring is an overflow.
 MAX_FORCE_N = 100.0

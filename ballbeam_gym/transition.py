@@ -31,7 +31,7 @@ from .validation import describe, real
 __all__ = ["MAX_REWARD_WEIGHT", "RewardWeights", "observation", "reward", "step_outcome"]
 
 #: The largest voltage weight, stop penalty and termination penalty: every reward then lies
-#: within about +-3e6, finite in float32 (Stable-Baselines3's reward dtype) with room to spare.
+#: within about [-2e6, 1], finite in float32 (Stable-Baselines3's reward dtype) with room to spare.
 MAX_REWARD_WEIGHT = 1e6
 
 

@@ -359,11 +359,11 @@ class RigSensors(_SensorSettings, gym.ObservationWrapper, gym.utils.RecordConstr
     Args:
         env: a ``BallBeam-v0`` env (possibly wrapped).
         adc_bits: resolution of the ball-position ADC, 1-24 bits.
-        position_range: the sensor's range ``(low, high)`` in m, default ``(0, l)``; readings
-            saturate at its ends.
+        position_range: the sensor's range ``(low, high)`` in m, default ``(0, l)``, within the
+            observation's x1 bounds ``[-l/4, 5l/4]``; readings saturate at its ends.
         noise: add Gaussian noise to the position reading before quantisation (a bool).
-        position_noise_std: its standard deviation (m).
-        encoder_cpr: encoder counts per motor revolution, >= 1.
+        position_noise_std: its standard deviation (m), in ``[0, l]``.
+        encoder_cpr: encoder counts per motor revolution, in ``[1, MAX_ENCODER_CPR]``.
         velocity_cutoff_hz: cut-off frequencies (Hz) of the low-pass filters of the ball and the beam
             velocity estimates.
         velocity_estimation: estimate x2 and x4 from the measurements (the rig); ``False`` passes the
@@ -454,9 +454,9 @@ class RigActuator(_ActuatorSettings, gym.ActionWrapper, gym.utils.RecordConstruc
         env: a ``BallBeam-v0`` env (possibly wrapped).
         pwm_bits: duty resolution, 1-24 bits.
         dead_zone: voltages with ``|u| < dead_zone`` give 0 V (V), in ``[0, u_max)``.
-        delay_steps: computation delay in whole control periods, an integer >= 0, or a pair
-            ``(low, high)`` of integers: the delay is drawn uniformly in ``[low, high]`` per episode
-            (``self.delay`` holds the episode's).
+        delay_steps: computation delay in whole control periods, an integer in
+            ``[0, MAX_DELAY_STEPS]`` (100), or a pair ``(low, high)`` of such integers: the delay
+            is drawn uniformly in ``[low, high]`` per episode (``self.delay`` holds the episode's).
 
     Example:
         >>> env = RigActuator(gym.make("BallBeam-v0", case=1), pwm_bits=8, delay_steps=1)
