@@ -242,9 +242,9 @@ def validate_params(overrides: Any, params: BallBeamParams) -> BallBeamParams:
     bad = set(overrides) - set(EPISODE_PARAM_FIELDS)
     if bad:
         raise ValueError(
-            f"an episode cannot change the parameter(s) {describe(sorted(map(str, bad)))}; valid fields are "
-            f"{list(EPISODE_PARAM_FIELDS)} (the beam length, stops and supply define the spaces; "
-            "the ball comes from the 'ball' option)"
+            f"an episode cannot change the parameter(s) {describe(sorted(map(str, bad)))}; valid "
+            f"fields are {list(EPISODE_PARAM_FIELDS)} (the beam length, stops and supply define "
+            "the spaces; the ball comes from the 'ball' option)"
         )
     values = {name: real(value, f"params[{name!r}]") for name, value in overrides.items()}
     return dataclasses.replace(params, **values)

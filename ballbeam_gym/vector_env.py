@@ -271,13 +271,14 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
                 raise ValueError(
                     f"options['reset_mask'] must be a bool array of shape ({n},) with a True, "
-                    f"got {mask!r}"
+                    f"got {describe(mask)}"
                 )
             rows = np.flatnonzero(mask)
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:
             raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; valid options are {list(RESET_OPTIONS)}"
+                f"unknown reset option(s) {describe(sorted(map(str, unknown)))}; valid options are "
+                f"{list(RESET_OPTIONS)}"
             )
         per_row = _split(options, n) or [options] * n
         # Validate every row and every seed first, then draw every row's episode (restoring the

@@ -358,6 +358,7 @@ class NMPC(Controller):
         self._h_fine = self.control_period / self._ticks
         lqr = LQR(p, dt=self.control_period, design_target=self.design_target)
         self._fallback_gain: tuple[float, ...] = tuple(lqr.K.tolist())
+        self._check_solver_options(_import_casadi())
         self._build()
 
     # --- construction ----------------------------------------------------------------------------
@@ -463,7 +464,6 @@ class NMPC(Controller):
                 f"this CasADi ({ca.__version__}) has no {self.solver!r} plugin; "
                 f'pip install -U "ballbeam-tsfadsc[mpc]" or choose another of {list(SOLVERS)}'
             )
-        self._check_solver_options(ca)
         equality = [bool(lo == hi) for lo, hi in zip(self._lbg, self._ubg, strict=True)]
         structure = {"structure_detection": "manual", "equality": equality, **self._structure}
         try:
@@ -514,6 +514,8 @@ class NMPC(Controller):
         Raises:
             ValueError: naming the first option refused and CasADi's reason.
         """
+        if not self.solver_options or not ca.has_nlpsol(self.solver):
+            return  # nothing to try; or no plugin, which _build reports
         # min u^2 + (x1 - 1)^2 s.t. x1 = x0 + u, x0 = 0: one stage of an optimal control problem.
         x0, u0, x1 = ca.SX.sym("x0"), ca.SX.sym("u0"), ca.SX.sym("x1")
         nlp = {"x": ca.vertcat(x0, u0, x1), "f": u0**2 + (x1 - 1) ** 2,

@@ -29,7 +29,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ballbeam_gym.validation import describe, integer, mapping
+from ballbeam_gym.validation import describe, integer
 
 __all__ = ["CONFIGS_DIR", "FORMAT", "load_tuned", "load_tuned_file", "tuned_names", "write_tuned"]
 
@@ -73,7 +73,11 @@ def _build(
             raise ValueError(
                 f"tuned configuration {source}: {field} must be {kind}, got {describe(data[field])}"
             )
-    params = mapping(data["params"], f"tuned configuration {source}: params")
+    params = data["params"]
+    if not isinstance(params, dict):
+        raise ValueError(
+            f"tuned configuration {source}: params must be an object, got {describe(params)}"
+        )
     kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in {**params, **overrides}.items()}
     try:
         controller = CONTROLLERS[name](dt=dt, **kwargs)

@@ -16,7 +16,6 @@ import pytest
 from ballbeam_gym.agents.policy import LearnedPolicy
 from ballbeam_gym.controllers import DSC, NMPC, SMC
 from ballbeam_gym.controllers.base import check_dt
-from ballbeam_gym.controllers.nmpc import MAX_HORIZON, MAX_RK4_SUBSTEPS
 from numpy.testing import assert_allclose, assert_array_equal
 
 from ballbeam_gym import BallBeamEnv, Impulse, Pulse, RandomPulse, Step
@@ -102,12 +101,15 @@ def test_sizes_are_refused_against_their_limit_before_anything_is_allocated(atta
 
 
 def test_the_limits_themselves_are_accepted():
-    env = BallBeamEnv(frame_skip=MAX_FRAME_SKIP, episode_seconds=MAX_EPISODE_SECONDS)
-    assert env.max_episode_steps == 3600
-    rig = RigWrapper(BallBeamEnv(), delay_steps=(0, MAX_DELAY_STEPS))
+    env = BallBeamEnv(
+        frame_skip=MAX_FRAME_SKIP, episode_seconds=MAX_EPISODE_SECONDS, backend="python"
+    )
+    assert env.max_episode_steps == 3600 and env.horizon_s == MAX_EPISODE_SECONDS
+    rig = RigWrapper(BallBeamEnv(backend="python"), delay_steps=(MAX_DELAY_STEPS, MAX_DELAY_STEPS))
     rig.reset(seed=0)
-    rig.step(np.array([2.0]))
-    assert check_dt(1.0) == 1.0 and MAX_HORIZON * 5 <= 1000 and MAX_RK4_SUBSTEPS == 20
+    voltages = [rig.step(np.array([2.0]))[4]["voltage"] for _ in range(MAX_DELAY_STEPS + 1)]
+    assert voltages[-2] == 0.0 and voltages[-1] == pytest.approx(2.0, abs=0.01)  # 100 samples late
+    assert check_dt(1.0) == 1.0 and SMC(dt=1.0).dt == 1.0
 
 
 # --- setpoint profiles ----------------------------------------------------------------------------

@@ -315,7 +315,7 @@ TUNED = {
     "boolean format": ('{"format": true, "controller": "smc", "params": {}}', r"format must be an integer, got True"),
     "float format": ('{"format": 1.0, "controller": "smc", "params": {}}', r"format must be an integer, got 1\.0"),
     "list controller": ('{"format": 1, "controller": ["smc"], "params": {}}', r"unknown controller \['smc'\]"),
-    "list params": ('{"format": 1, "controller": "smc", "params": [4]}', r"params must be a mapping \(a dict\)"),
+    "list params": ('{"format": 1, "controller": "smc", "params": [4]}', r"params must be an object, got \[4\]"),
     "string provenance": (
         '{"format": 1, "controller": "smc", "params": {}, "provenance": "tuned"}', r"provenance must be an object"
     ),
