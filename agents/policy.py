@@ -57,6 +57,7 @@ import numpy as np
 
 from ballbeam_gym.features import FEATURE_SCALE, FEATURE_SHIFT, features
 from ballbeam_gym.policy import Policy, check_dt
+from ballbeam_gym.validation import flag, integer, real
 
 __all__ = [
     "ACTIONS",
@@ -64,7 +65,6 @@ __all__ = [
     "FORMAT_VERSION",
     "INTEGRAL_LIMIT_M_S",
     "INTEGRAL_SCALE_M_S",
-    "MAX_AGENT_DT_S",
     "MAX_HISTORY",
     "OBSERVATIONS",
     "SQUASHES",
@@ -84,9 +84,8 @@ ACTIONS = ("direct", "lowpass", "incremental")
 #: How the network's last output becomes an action in [-1, 1].
 SQUASHES = ("tanh", "clip")
 _OBS_NAMES = ("e", "x2", "x3", "x4", "yd")
-#: The longest decision period (s) and history (decisions) a spec may declare: each sizes the
-#: state rows and the network's input, so a file cannot ask for gigabytes.
-MAX_AGENT_DT_S = 1.0
+#: The longest history (decisions) a spec may declare: it sizes the state rows and the network's
+#: input, so a file cannot ask for gigabytes. (The decision period is bounded by ``check_dt``.)
 MAX_HISTORY = 100
 #: The error integral's scale in the input and its clip (m s): 1 cm held for 1 s is 1.
 INTEGRAL_SCALE_M_S = 0.01
@@ -189,36 +188,27 @@ class AgentSpec:
     residual_bound_v: float = 0.0
 
     def __post_init__(self) -> None:
-        check_dt(self.agent_dt, "agent_dt")
-        if not self.agent_dt <= MAX_AGENT_DT_S:
-            raise ValueError(
-                f"agent_dt must be at most {MAX_AGENT_DT_S} s (a decision per second), got "
-                f"{self.agent_dt!r}"
-            )
-        if not (_finite(self.u_max) and self.u_max > 0.0):
-            raise ValueError(f"u_max must be > 0 V, got {self.u_max!r}")
+        # A frozen dataclass: the parsed numbers replace what was given (np.float32 -> float).
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        put("agent_dt", check_dt(self.agent_dt, "agent_dt"))
+        put("u_max", real(self.u_max, "u_max", low=0.0, low_open=True, unit="V"))
         if self.observation not in OBSERVATIONS:
             raise ValueError(
                 f"unknown observation {self.observation!r}; valid are {list(OBSERVATIONS)}"
             )
-        if (
-            isinstance(self.history, bool)
-            or not isinstance(self.history, int)
-            or not 0 <= self.history <= MAX_HISTORY
-        ):
-            raise ValueError(
-                f"history must be an integer in [0, {MAX_HISTORY}] (decisions), got {self.history!r}"
-            )
-        if not isinstance(self.error_integral, bool):
-            raise ValueError(f"error_integral must be True or False, got {self.error_integral!r}")
-        if not isinstance(self.previous_output, bool):
-            raise ValueError(f"previous_output must be True or False, got {self.previous_output!r}")
+        put("history", integer(self.history, "history", low=0, high=MAX_HISTORY, unit="decisions"))
+        put("error_integral", flag(self.error_integral, "error_integral"))
+        put("previous_output", flag(self.previous_output, "previous_output"))
         if self.action not in ACTIONS:
             raise ValueError(f"unknown action {self.action!r}; valid are {list(ACTIONS)}")
-        if not (_finite(self.lowpass_alpha) and 0.0 < self.lowpass_alpha <= 1.0):
-            raise ValueError(f"lowpass_alpha must lie in (0, 1], got {self.lowpass_alpha!r}")
-        if not (_finite(self.max_step_v) and self.max_step_v > 0.0):
-            raise ValueError(f"max_step_v must be > 0 V, got {self.max_step_v!r}")
+        put(
+            "lowpass_alpha",
+            real(self.lowpass_alpha, "lowpass_alpha", low=0.0, low_open=True, high=1.0),
+        )
+        put("max_step_v", real(self.max_step_v, "max_step_v", low=0.0, low_open=True, unit="V"))
+        put("residual_bound_v", real(self.residual_bound_v, "residual_bound_v", low=0.0, unit="V"))
         if self.residual_base is None:
             if self.residual_bound_v != 0.0 or self.residual_base_kwargs:
                 raise ValueError("residual_bound_v and residual_base_kwargs need a residual_base")
@@ -227,7 +217,7 @@ class AgentSpec:
                 raise ValueError(
                     f"residual_base must be the name of a registered policy, got {self.residual_base!r}"
                 )
-            if not (_finite(self.residual_bound_v) and 0.0 < self.residual_bound_v <= self.u_max):
+            if not 0.0 < self.residual_bound_v <= self.u_max:
                 raise ValueError(
                     f"residual_bound_v must lie in (0, u_max = {self.u_max}] V, got "
                     f"{self.residual_bound_v!r}"

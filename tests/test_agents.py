@@ -290,10 +290,12 @@ def test_files_round_trip(tmp_path, squash):
         ({"action": "lowpass", "lowpass_alpha": 0.0}, "lowpass_alpha"),
         ({"residual_base": "tsfadsc"}, "residual_bound_v"),
         ({"residual_bound_v": 1.0}, "need a residual_base"),
-        ({"history": 10**8}, r"history must be an integer in \[0, 100\]"),
+        ({"history": 10**8}, r"history must be an integer .*100"),
         ({"history": True}, "history must be an integer"),
-        ({"agent_dt": 1e9}, "agent_dt must be at most 1.0 s"),
+        ({"agent_dt": 1e9}, r"agent_dt must be a finite control period in \(0, 1\] s"),
         ({"agent_dt": True}, "agent_dt must be a finite control period"),
+        ({"u_max": "12"}, "u_max must be a finite real number"),
+        ({"error_integral": 1}, "error_integral"),
     ],
 )
 def test_spec_checks_its_fields(kwargs, message):
