@@ -1,6 +1,7 @@
 """Gymnasium benchmark of the ball-and-beam system of Chang, Chan and Chang (TSFADSC).
 
-``import ballbeam_gym`` registers ``BallBeam-v0``; ``gym.make("ballbeam_gym:BallBeam-v0")`` works
+``import ballbeam_gym`` registers ``BallBeam-v0`` and ``BallBeam-v1`` (its observation adds the
+setpoint's derivatives and an optional preview); ``gym.make("ballbeam_gym:BallBeam-v1")`` works
 without the import.
 """
 
@@ -31,11 +32,14 @@ __all__ = [
 
 __version__ = "0.1.0"
 
-if "BallBeam-v0" not in registry:
-    # No max_episode_steps: the env truncates itself after episode_seconds of simulated time, so
-    # that every frame_skip has the same 20 s horizon.
-    register(
-        id="BallBeam-v0",
-        entry_point="ballbeam_gym.env:BallBeamEnv",
-        vector_entry_point="ballbeam_gym.vector_env:BallBeamVectorEnv",
-    )
+# No max_episode_steps: the env truncates itself after episode_seconds of simulated time, so that
+# every frame_skip has the same 20 s horizon. v1 observes the setpoint's derivatives (and, on
+# request, its preview); v0 keeps the observation models were trained on.
+for _version in ("v0", "v1"):
+    if f"BallBeam-{_version}" not in registry:
+        register(
+            id=f"BallBeam-{_version}",
+            entry_point="ballbeam_gym.env:BallBeamEnv",
+            vector_entry_point="ballbeam_gym.vector_env:BallBeamVectorEnv",
+            kwargs={"observation": _version},
+        )

@@ -50,28 +50,51 @@ TERMINATIONS = ("none", "ball_off_beam", "non_finite_state")
 _BACKENDS = ("auto", "python", "numba")
 
 
-def observation_bounds(
-    params: BallBeamParams, dtype: type = np.float32
-) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bounds of the observation ``[x1, x2, x3, x4, y_d]``.
+#: Observation layouts: ``"v0"`` (``BallBeam-v0``) ``[x1, x2, x3, x4, y_d]``; ``"v1"``
+#: (``BallBeam-v1``) adds the setpoint's exact derivatives ẏ_d, ÿ_d and, with ``preview_steps``,
+#: the next values of y_d.
+OBSERVATIONS = ("v0", "v1")
+#: The largest |ẏ_d| (m/s) and |ÿ_d| (m/s²) the v1 observation holds; a profile that moves faster
+#: is refused with it (the tracking suite's fastest sine: 0.13 m/s and 0.16 m/s²).
+REFERENCE_RATE_BOUND = 1.0
+REFERENCE_ACCEL_BOUND = 10.0
+#: The longest preview (values of y_d) the v1 observation may carry.
+MAX_PREVIEW_STEPS = 500
 
-    x1 has a quarter of the beam's length of room on either side for the step on which the ball
-    leaves the beam; x3 ends at the stops; x2 and x4 contain every state reachable from a valid
-    start while the ball is on the beam (see :data:`~ballbeam_gym.scenarios.X2_OBSERVATION_MAX`).
+
+def observation_bounds(
+    params: BallBeamParams,
+    dtype: type = np.float32,
+    observation: str = "v0",
+    preview_steps: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of the observation.
+
+    ``"v0"``: ``[x1, x2, x3, x4, y_d]``; ``"v1"``: then ẏ_d, ÿ_d (within
+    +-:data:`REFERENCE_RATE_BOUND` and +-:data:`REFERENCE_ACCEL_BOUND`) and ``preview_steps``
+    future values of y_d (within ``[0, l]``). x1 has a quarter of the beam's length of room on
+    either side for the step on which the ball leaves the beam; x3 ends at the stops; x2 and x4
+    contain every state reachable from a valid start while the ball is on the beam (see
+    :data:`~ballbeam_gym.scenarios.X2_OBSERVATION_MAX`).
 
     Args:
         params: the plant.
         dtype: ``np.float32`` for the space; the envs clip in ``np.float64`` (float32's 0.095
             lies below the stop, and a beam resting on it is not clipped).
+        observation: ``"v0"`` or ``"v1"``.
+        preview_steps: the preview's length (``"v1"`` only).
 
     Returns:
         ``(low, high)``.
     """
     margin = 0.25 * params.l
     x2, x4 = X2_OBSERVATION_MAX, X4_OBSERVATION_MAX
-    low = np.array([-margin, -x2, -params.x3_stop, -x4, 0.0], dtype=dtype)
-    high = np.array([params.l + margin, x2, params.x3_stop, x4, params.l], dtype=dtype)
-    return low, high
+    low = [-margin, -x2, -params.x3_stop, -x4, 0.0]
+    high = [params.l + margin, x2, params.x3_stop, x4, params.l]
+    if observation == "v1":
+        low += [-REFERENCE_RATE_BOUND, -REFERENCE_ACCEL_BOUND] + [0.0] * preview_steps
+        high += [REFERENCE_RATE_BOUND, REFERENCE_ACCEL_BOUND] + [params.l] * preview_steps
+    return np.array(low, dtype=dtype), np.array(high, dtype=dtype)
 
 
 def resolve_backend(backend: str) -> str:
@@ -134,12 +157,38 @@ class SimulationSettings:
 
     @property
     def horizon_s(self) -> float:
-        """The time of an episode's last step (s): ``max_episode_steps * dt``, >= episode_seconds.
+        """The latest time an episode observes y_d at (s): its last step, plus the preview.
 
-        Setpoint profiles are checked against the beam up to this time (the observation of the
-        last step carries y_d at it).
+        ``max_episode_steps * dt`` (>= ``episode_seconds``) plus ``preview_steps * preview_dt``.
+        Setpoint profiles are checked against the beam up to this time.
         """
-        return self.max_episode_steps * self.frame_skip * DT_INTERNAL
+        preview = getattr(self, "preview_steps", 0) * getattr(self, "preview_dt", 0.0)
+        return self.max_episode_steps * self.frame_skip * DT_INTERNAL + preview
+
+    def _configure_observation(
+        self, observation: str, preview_steps: int, preview_dt: float
+    ) -> None:
+        """Validate and store the observation's layout (see :data:`OBSERVATIONS`)."""
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"unknown observation {observation!r}; valid are {list(OBSERVATIONS)}")
+        self.observation = observation
+        self.preview_steps = integer(
+            preview_steps, "preview_steps", low=0, high=MAX_PREVIEW_STEPS, unit="samples"
+        )
+        if self.preview_steps and observation != "v1":
+            raise ValueError(
+                f"preview_steps = {self.preview_steps} needs observation='v1' (BallBeam-v1); "
+                "BallBeam-v0's observation has no preview"
+            )
+        self.preview_dt = real(
+            preview_dt, "preview_dt", low=0.0, low_open=True, high=MAX_CONTROL_PERIOD_S, unit="s"
+        )
+        #: The observation's width: 5 (v0), 7 + preview_steps (v1).
+        self.observation_size = 5 if observation == "v0" else 7 + self.preview_steps
+        self._derivative_bounds = (
+            (REFERENCE_RATE_BOUND, REFERENCE_ACCEL_BOUND) if observation == "v1" else None
+        )
+        self._preview_offsets = self.preview_dt * np.arange(1, self.preview_steps + 1)
 
     def _configure(
         self,
@@ -207,7 +256,11 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    ``Box((5,), float32)``; the true float64 state is ``env.unwrapped.state``.
+    ``BallBeam-v0``: ``Box((5,), float32)``, the rows 0-4 below. ``BallBeam-v1``
+    (``observation="v1"``): ``Box((7 + preview_steps,), float32)``, all the rows: the setpoint's
+    exact derivatives from its profile, and ``preview_steps`` future values of y_d, at
+    ``t + preview_dt, t + 2 preview_dt, ...`` (the information a controller with preview gets).
+    The true float64 state is ``env.unwrapped.state``.
 
     | Num | Observation                      | Min      | Max        | Unit  |
     |-----|----------------------------------|----------|------------|-------|
@@ -216,6 +269,9 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
     | 2   | x3, beam angle alpha             | -x3_stop | x3_stop    | rad   |
     | 3   | x4, beam angular velocity        | -20      | 20         | rad/s |
     | 4   | y_d, the setpoint at this time   | 0        | l          | m     |
+    | 5   | ẏ_d (v1)                        | -1       | 1          | m/s   |
+    | 6   | ÿ_d (v1)                        | -10      | 10         | m/s²  |
+    | 7+i | y_d(t + (i+1) preview_dt) (v1)   | 0        | l          | m     |
 
     Every state an episode can reach while the ball is on the beam lies inside these bounds (see
     :mod:`ballbeam_gym.scenarios`). Only on the step where the ball leaves the beam can x1 or x2
@@ -281,6 +337,9 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
     | ``reward_weights``  | RewardWeights or dict | defaults       | see Rewards; a dict sets some fields |
     | ``backend``         | str                   | ``"auto"``     | ``"numba"`` when installed, else ``"python"``; same results |
     | ``render_mode``     | str or None           | None           | ``"rgb_array"`` or ``"human"`` |
+    | ``observation``     | str                   | ``"v0"``       | ``"v0"`` (5 values) or ``"v1"`` (``BallBeam-v1``'s) |
+    | ``preview_steps``   | int                   | 0              | future values of y_d in the v1 observation |
+    | ``preview_dt``      | float                 | 0.02           | their spacing (s) |
 
     Every number, here and in the reset options, is read by :mod:`ballbeam_gym.validation`: a real
     number (Python or NumPy, never a bool or a string), an integer where one is needed; a bad
@@ -289,6 +348,8 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
+    * v1: the observation adds ẏ_d and ÿ_d of the setpoint (exact, from its profile) and an
+      optional preview of y_d (``preview_steps``, ``preview_dt``); otherwise as v0.
     * v0: initial version.
     """
 
@@ -322,7 +383,11 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         backend: str = "auto",
         render_mode: str | None = None,
+        observation: str = "v0",
+        preview_steps: int = 0,
+        preview_dt: float = 0.02,
     ) -> None:
+        self._configure_observation(observation, preview_steps, preview_dt)
         self._configure(
             params=params, model=model, frame_skip=frame_skip, episode_seconds=episode_seconds,
             omega=omega, uncertainty=uncertainty, reward_weights=reward_weights,
@@ -345,6 +410,7 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
             randomize_motor=randomize_motor,
             model_mix=model_mix,
             horizon_s=self.horizon_s,
+            derivative_bounds=self._derivative_bounds,
         )
         self.backend = resolve_backend(backend)
         self._integrate: Callable[..., tuple[float, float, float, float, int]] = integrate
@@ -355,9 +421,10 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
 
         u_max = self.params.u_max
         self.action_space = spaces.Box(-u_max, u_max, shape=(1,), dtype=np.float32)
-        low, high = observation_bounds(self.params)
+        layout = (self.observation, self.preview_steps)
+        low, high = observation_bounds(self.params, np.float32, *layout)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        low64, high64 = observation_bounds(self.params, dtype=np.float64)
+        low64, high64 = observation_bounds(self.params, np.float64, *layout)
         self._obs_low = tuple(low64.tolist())
         self._obs_high = tuple(high64.tolist())
 
@@ -567,9 +634,19 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
             lo[0] <= x1 <= hi[0] and lo[1] <= x2 <= hi[1] and lo[2] <= x3 <= hi[2]
             and lo[3] <= x4 <= hi[3]
         )  # fmt: skip
-        return np.array(
-            observation(x1, x2, x3, x4, self._target, lo, hi), dtype=np.float32
-        ), clipped
+        state = observation(x1, x2, x3, x4, self._target, lo, hi)
+        if self.observation == "v0":
+            return np.array(state, dtype=np.float32), clipped
+        return np.array([*state, *self._reference_columns()], dtype=np.float32), clipped
+
+    def _reference_columns(self) -> list[float]:
+        """The v1 observation's ẏ_d, ÿ_d and preview at the current time (exact, from the profile)."""
+        assert self.scenario is not None
+        if self._constant_target:
+            return [0.0, 0.0] + [self._target] * self.preview_steps
+        reference, t = self.scenario.reference, self._tick * DT_INTERNAL
+        preview = reference.value(t + self._preview_offsets) if self.preview_steps else ()
+        return [float(reference.rate(t)), float(reference.accel(t)), *np.asarray(preview).tolist()]
 
     def __repr__(self) -> str:
         return f"BallBeamEnv(model={self.model!r}, frame_skip={self.frame_skip}, backend={self.backend!r})"

@@ -1,8 +1,11 @@
 """The policy contract every policy of the project shares: Stable-Baselines3's ``predict``.
 
 ``predict(observation, state=None, episode_start=None, deterministic=True) -> (actions, state)``
-takes one ``BallBeam-v0`` observation ``[x1, x2, x3, x4, y_d]`` of shape ``(5,)`` or a batch
-``(n_envs, 5)`` and returns volts shaped ``(1,)`` or ``(n_envs, 1)``, clipped to the supply.
+takes one observation or a batch, ``BallBeam-v0``'s ``[x1, x2, x3, x4, y_d]`` (shape ``(5,)`` or
+``(n_envs, 5)``) or ``BallBeam-v1``'s, which goes on with ẏ_d, ÿ_d and an optional preview of
+y_d (width ``7 + K``), and returns volts shaped ``(1,)`` or ``(n_envs, 1)``, clipped to the
+supply. A policy reads what it needs of it (:func:`observation_layout`); the benchmark gives
+every policy the v1 observation.
 Everything that lives for one episode is in the returned ``state``, a float64 array of one row per
 env whose columns are the policy's :attr:`Policy.state_fields`; a row whose ``episode_start`` is
 True, and every row when ``state`` is None, starts afresh. The policy object itself holds only its
@@ -43,12 +46,15 @@ __all__ = [
     "Policy",
     "check_dt",
     "episode_starts",
+    "observation_layout",
     "observation_limits",
 ]
 
 _OBS_SIZE = 5
-_OBS_NAMES = ("x1", "x2", "x3", "x4", "y_d")
-_OBS_UNITS = ("m", "m/s", "rad", "rad/s", "m")
+_OBS_NAMES = ("x1", "x2", "x3", "x4", "y_d", "yd_dot", "yd_ddot")
+_OBS_UNITS = ("m", "m/s", "rad", "rad/s", "m", "m/s", "m/s^2")
+#: The largest |ẏ_d| (m/s) and |ÿ_d| (m/s²) the v1 observation holds (``ballbeam_gym.env``'s).
+_RATE_BOUND, _ACCEL_BOUND = 1.0, 10.0
 #: An observation component beyond this many times the largest magnitude of the env's observation
 #: space (:func:`observation_limits`) is refused: no ball-and-beam produces it, so it is a unit
 #: error, a typo or corrupted data, and a control law fed it would only return garbage.
@@ -83,6 +89,24 @@ def check_dt(dt: float, name: str = "dt") -> float:
         ) from None
 
 
+def observation_layout(width: int) -> tuple[bool, int]:
+    """``(has the setpoint's derivatives, preview length)`` of an observation of ``width`` values.
+
+    5: ``BallBeam-v0``'s; 7 + K: ``BallBeam-v1``'s with a preview of K values of y_d.
+
+    Raises:
+        ValueError: for another width (6, or fewer than 5).
+    """
+    if width == _OBS_SIZE:
+        return False, 0
+    if width >= 7:
+        return True, width - 7
+    raise ValueError(
+        f"observation must have 5 values [x1, x2, x3, x4, y_d] (BallBeam-v0) or 7 + K "
+        f"[..., yd_dot, yd_ddot, K preview values] (BallBeam-v1), got {width}"
+    )
+
+
 def observation_limits(params: BallBeamParams) -> tuple[float, ...]:
     """The largest magnitude a policy accepts in each observation component.
 
@@ -95,19 +119,20 @@ def observation_limits(params: BallBeamParams) -> tuple[float, ...]:
         params: the plant the policy is designed for.
 
     Returns:
-        ``(x1, x2, x3, x4, y_d)`` limits, each > 0.
+        ``(x1, x2, x3, x4, y_d, yd_dot, yd_ddot)`` limits, each > 0 (a preview value's is y_d's).
     """
     k = OBSERVATION_LIMIT_FACTOR
     return (
         k * 1.25 * params.l, k * X2_OBSERVATION_MAX, k * params.x3_stop, k * X4_OBSERVATION_MAX,
-        k * params.l,
+        k * params.l, k * _RATE_BOUND, k * _ACCEL_BOUND,
     )  # fmt: skip
 
 
-@functools.lru_cache(maxsize=16)
-def _limit_array(limits: tuple[float, ...]) -> np.ndarray:
-    """:func:`observation_limits` as an array, built once per set of limits."""
-    return np.array(limits, dtype=np.float64)
+@functools.lru_cache(maxsize=64)
+def _limit_array(limits: tuple[float, ...], width: int = _OBS_SIZE) -> np.ndarray:
+    """:func:`observation_limits` for an observation of ``width`` values, built once per width."""
+    base = list(limits[:_OBS_SIZE]) if width == _OBS_SIZE else list(limits[:7])
+    return np.array(base + [limits[4]] * (width - len(base)), dtype=np.float64)
 
 
 def _observation_array(observation: Any) -> np.ndarray:
@@ -218,13 +243,16 @@ class Policy(ABC):
         obs = _observation_array(observation)
         if obs.shape == (_OBS_SIZE,):
             return self._predict_one(obs, state, episode_start)
-        if obs.ndim != 2 or obs.shape[-1] != _OBS_SIZE:
+        if obs.ndim not in (1, 2) or obs.shape[-1] < _OBS_SIZE:
             raise ValueError(
-                f"observation must have shape ({_OBS_SIZE},) or (n_envs, {_OBS_SIZE}) "
-                f"[x1, x2, x3, x4, y_d], got shape {obs.shape}"
+                f"observation must have shape (5,) or (n_envs, 5) [x1, x2, x3, x4, y_d] "
+                f"(BallBeam-v0), or 7 + K values (BallBeam-v1), got shape {obs.shape}"
             )
+        observation_layout(obs.shape[-1])
+        if obs.ndim == 1:
+            return self._predict_one(obs, state, episode_start)
         obs = obs.astype(np.float64, copy=False)
-        inside = np.abs(obs) <= _limit_array(self.obs_limits)
+        inside = np.abs(obs) <= _limit_array(self.obs_limits, obs.shape[1])
         if not inside.all():
             row, column = np.argwhere(~inside)[0]
             raise self._observation_error(int(column), float(obs[row, column]), f" (row {row})")
@@ -260,8 +288,8 @@ class Policy(ABC):
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`predict` for one observation, on Python floats (the same checks, less overhead)."""
         values = obs.tolist()
-        x1, x2, x3, x4, y_d = values
-        a, b, c, d, e = self.obs_limits
+        x1, x2, x3, x4, y_d = values[:5]
+        a, b, c, d, e = self.obs_limits[:5]
         # Chained comparisons are False for NaN, so this also refuses non-finite values.
         if not (
             -a <= x1 <= a and -b <= x2 <= b and -c <= x3 <= c and -d <= x4 <= d and -e <= y_d <= e
@@ -269,6 +297,11 @@ class Policy(ABC):
             limits = self.obs_limits
             column = next(i for i, v in enumerate(values) if not -limits[i] <= v <= limits[i])
             raise self._observation_error(column, values[column], "")
+        if len(values) > _OBS_SIZE:
+            limits = _limit_array(self.obs_limits, len(values))
+            for i in range(_OBS_SIZE, len(values)):
+                if not -limits[i] <= values[i] <= limits[i]:
+                    raise self._observation_error(i, values[i], "")
         width = len(self.state_fields)
         if state is None:
             row = self.initial_state(1)[0].tolist()
@@ -305,13 +338,19 @@ class Policy(ABC):
         return np.array([u], dtype=np.float32), np.array([new_row], dtype=np.float64)
 
     def _observation_error(self, column: int, value: float, where: str) -> ValueError:
-        limit, unit = self.obs_limits[column], _OBS_UNITS[column]
+        limit = float(_limit_array(self.obs_limits, max(7, column + 1))[column])
+        name, unit = (
+            (_OBS_NAMES[column], _OBS_UNITS[column])
+            if column < 7
+            else (f"preview[{column - 7}]", "m")
+        )
         what = "is not finite" if not math.isfinite(value) else "is out of range"
         return ValueError(
-            f"observation{where} {_OBS_NAMES[column]} = {value!r} {unit} {what}; it must be finite "
+            f"observation{where} {name} = {value!r} {unit} {what}; it must be finite "
             f"and within [{-limit:g}, {limit:g}] {unit}, {OBSERVATION_LIMIT_FACTOR:g}x the env's "
             "observation bounds (nothing a ball-and-beam produces comes near them). Observations "
-            "are [x1 m, x2 m/s, x3 rad, x4 rad/s, y_d m]."
+            "are [x1 m, x2 m/s, x3 rad, x4 rad/s, y_d m] (BallBeam-v0), then yd_dot m/s, "
+            "yd_ddot m/s^2 and the preview's y_d values (BallBeam-v1)."
         )
 
     def _state_error(self, column: int, value: float, where: str) -> ValueError:

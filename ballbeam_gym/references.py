@@ -4,12 +4,17 @@ The paper balances the ball at a constant y_d = 0.2 m, and its designs carry the
 derivative: x̄2 = -k1 S1 + ẏ_d in (14) and (34). A profile gives both, on floats (one env) and on
 arrays (a batch of rows or a whole time axis):
 
-| Profile | y_d(t) (m) | ẏ_d(t) (m/s) |
-|---------|------------|--------------|
-| :class:`Constant` (target) | target | 0 |
-| :class:`Sine` (center, amplitude, period, phase) | center + amplitude sin(2 pi t / period + phase) | its derivative |
-| :class:`Square` (low, high, period, start_high) | low and high in turn, each for half a period | 0 (see below) |
-| :class:`Ramp` (start, end, t_start, t_end) | start, then linear to end from t_start to t_end | the slope on the ramp, else 0 |
+| Profile | y_d(t) (m) | ẏ_d(t) (m/s) | ÿ_d(t) (m/s²) |
+|---------|------------|--------------|---------------|
+| :class:`Constant` (target) | target | 0 | 0 |
+| :class:`Sine` (center, amplitude, period, phase) | center + amplitude sin(2 pi t / period + phase) | its derivative | its 2nd |
+| :class:`Square` (low, high, period, start_high) | low and high in turn, each a half period | 0 (see below) | 0 |
+| :class:`Ramp` (start, end, t_start, t_end) | start, linear to end on [t_start, t_end] | the slope on it, else 0 | 0 |
+
+``BallBeam-v1``'s observation carries ẏ_d and ÿ_d exactly (:meth:`Reference.rate`,
+:meth:`Reference.accel`), and optionally a preview of y_d's next values
+(:mod:`ballbeam_gym.env`); :meth:`Reference.rate_bound` and :meth:`Reference.accel_bound` are
+their largest magnitudes, which the env checks against its observation bounds.
 
 ``BallBeam-v0`` and the vector env accept a profile as ``target`` (constructor argument or reset
 option, one per row in the vector env); the observation's last component is y_d at the sample's
@@ -82,6 +87,18 @@ class Reference(ABC):
     @abstractmethod
     def rate(self, t: Any) -> Any:
         """ẏ_d at time t (m/s), shaped like t."""
+
+    def accel(self, t: Any) -> Any:
+        """ÿ_d at time t (m/s²), shaped like t: 0 for a piecewise-linear profile."""
+        return 0.0 if isinstance(t, float) else np.zeros(np.shape(t))
+
+    def rate_bound(self) -> float:
+        """The largest |ẏ_d| at any time (m/s): 0 unless a profile says otherwise."""
+        return 0.0
+
+    def accel_bound(self) -> float:
+        """The largest |ÿ_d| at any time (m/s²): 0 unless a profile says otherwise."""
+        return 0.0
 
     @abstractmethod
     def bounds(self, t_end: float | None = None) -> tuple[float, float]:
@@ -160,8 +177,8 @@ class Sine(Reference):
             raise _overflow(self, "the angular frequency 2 pi / period")
         if not (math.isfinite(center - amplitude) and math.isfinite(center + amplitude)):
             raise _overflow(self, "center +- amplitude")
-        if not math.isfinite(amplitude * w):
-            raise _overflow(self, "the rate amplitude 2 pi / period")
+        if not math.isfinite(amplitude * w * w):
+            raise _overflow(self, "the rate and acceleration amplitudes amplitude w, amplitude w^2")
         if not math.isfinite(abs(phase) + w * MAX_EPISODE_SECONDS):
             raise _overflow(self, "the angle 2 pi t / period + phase")
 
@@ -174,6 +191,20 @@ class Sine(Reference):
         """See :meth:`Reference.rate`."""
         w = 2.0 * math.pi / self.period
         return self.amplitude * w * xp.cos(w * t + self.phase)
+
+    def accel(self, t: Any) -> Any:
+        """See :meth:`Reference.accel`: ``-amplitude w² sin(w t + phase)``."""
+        w = 2.0 * math.pi / self.period
+        return -self.amplitude * w * w * xp.sin(w * t + self.phase)
+
+    def rate_bound(self) -> float:
+        """``amplitude w`` (m/s)."""
+        return self.amplitude * _TWO_PI / self.period
+
+    def accel_bound(self) -> float:
+        """``amplitude w²`` (m/s²)."""
+        w = _TWO_PI / self.period
+        return self.amplitude * w * w
 
     def bounds(self, t_end: float | None = None) -> tuple[float, float]:
         """See :meth:`Reference.bounds`: the extremes of the sine on its arc of angles."""
@@ -282,6 +313,10 @@ class Ramp(Reference):
     def value(self, t: Any) -> Any:
         """See :meth:`Reference.value`."""
         return self.start + self.slope * (xp.clip(t, self.t_start, self.t_end) - self.t_start)
+
+    def rate_bound(self) -> float:
+        """``|slope|`` (m/s)."""
+        return abs(self.slope)
 
     def rate(self, t: Any) -> Any:
         """See :meth:`Reference.rate` (the one-sided value at the kinks: the ramp's own slope)."""

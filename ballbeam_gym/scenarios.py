@@ -186,7 +186,10 @@ def validate_target(target: Any, params: BallBeamParams) -> float:
 
 
 def validate_reference(
-    target: Any, params: BallBeamParams, horizon_s: float | None = None
+    target: Any,
+    params: BallBeamParams,
+    horizon_s: float | None = None,
+    derivative_bounds: tuple[float, float] | None = None,
 ) -> Reference:
     """Check a setpoint or a setpoint profile against the beam over an episode.
 
@@ -197,12 +200,15 @@ def validate_reference(
         horizon_s: the time of the episode's last step (s); the profile must stay on the beam
             over ``[0, horizon_s]`` (:meth:`~ballbeam_gym.references.Reference.bounds`). None:
             at every time.
+        derivative_bounds: ``(largest |ẏ_d| in m/s, largest |ÿ_d| in m/s²)`` that the
+            observation can hold (``BallBeam-v1`` observes them), or None for no limit.
 
     Returns:
         The profile (a :class:`~ballbeam_gym.references.Constant` for a number).
 
     Raises:
-        ValueError: unless the profile stays inside ``(0, l)`` over the episode.
+        ValueError: unless the profile stays inside ``(0, l)`` over the episode, and its
+            derivatives within ``derivative_bounds``.
     """
     if isinstance(target, Mapping):
         target = reference_from_dict(dict(target))
@@ -215,6 +221,15 @@ def validate_reference(
             f"target profile {target!r} takes values in [{lo}, {hi}] m{during}; it must stay "
             f"inside (0, {params.l}) m"
         )
+    if derivative_bounds is not None:
+        rate_max, accel_max = derivative_bounds
+        rate, accel = target.rate_bound(), target.accel_bound()
+        if not (rate <= rate_max and accel <= accel_max):
+            raise ValueError(
+                f"target profile {target!r} moves at up to {rate:g} m/s and {accel:g} m/s^2; the "
+                f"observation of its derivatives holds at most {rate_max:g} m/s and {accel_max:g} "
+                "m/s^2"
+            )
     return target
 
 
@@ -336,6 +351,8 @@ class ScenarioConfig:
         horizon_s: the time of an episode's last step (s), over which setpoint profiles must stay
             on the beam; None (the default) for every time. The envs pass theirs
             (:attr:`~ballbeam_gym.env.SimulationSettings.horizon_s`).
+        derivative_bounds: the largest |ẏ_d| (m/s) and |ÿ_d| (m/s²) a profile may have, when the
+            observation carries them (``BallBeam-v1``); None for no limit.
 
     Every number is read by :mod:`ballbeam_gym.validation` (real numbers, never bools or
     strings; ``randomize_ball`` a bool).
@@ -360,8 +377,10 @@ class ScenarioConfig:
         randomize_motor: float = 0.0,
         model_mix: Mapping[str, float] | None = None,
         horizon_s: float | None = None,
+        derivative_bounds: tuple[float, float] | None = None,
     ) -> None:
         self.params = params
+        self.derivative_bounds = derivative_bounds
         self._params_ball = params.ball
         self.horizon_s = (
             None if horizon_s is None else real(horizon_s, "horizon_s", low=0.0, unit="s")
@@ -373,7 +392,7 @@ class ScenarioConfig:
         self.reference = (
             Constant(DEFAULT_TARGET)
             if self.target_is_random
-            else validate_reference(target, params, self.horizon_s)
+            else validate_reference(target, params, self.horizon_s, derivative_bounds)
         )
         self.disturbance = None if disturbance is None else resolve_disturbance(disturbance)
         self.randomize_ball = flag(randomize_ball, "randomize_ball")
@@ -435,7 +454,9 @@ class ScenarioConfig:
         if "target" in options:
             random_target = isinstance(options["target"], str) and options["target"] == "random"
             if not random_target:
-                reference = validate_reference(options["target"], params, self.horizon_s)
+                reference = validate_reference(
+                    options["target"], params, self.horizon_s, self.derivative_bounds
+                )
         plant = validate_params(options["params"], params) if "params" in options else None
         model = _model(options["model"]) if "model" in options else None
         if plant is not None or model is not None:

@@ -91,22 +91,39 @@ class Controller(Policy):
         self.obs_limits = observation_limits(self.params)
         self.c: Coefficients = self.params.coefficients()
 
+    def _derivatives(self, obs: Any, row: Any) -> tuple[Any, Any]:
+        """ẏ_d, ÿ_d: the v1 observation's exact values, else estimated from the samples.
+
+        Args:
+            obs: one observation's values (floats) or a batch's columns (arrays), in order.
+            row: the state's columns, in order.
+        """
+        if len(obs) >= 7:
+            return obs[5], obs[6]
+        f = self.state_fields
+        return reference_derivatives(
+            obs[4], row[f.index("yd_prev")], row[f.index("yd_rate")], row[0], self.dt
+        )
+
     def _act_one(self, obs: list[float], row: list[float]) -> tuple[float, list[float]]:
         """One observation runs :meth:`_law` on Python floats."""
-        out = self._law(*obs, *row)
+        out = self._law(*obs[:5], *self._derivatives(obs, row), *row)
         return float(out[0]), [float(v) for v in out[1:]]
 
     def _act(self, obs: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A batch runs :meth:`_law` on arrays."""
         n = obs.shape[0]
-        out = self._law(*obs.T, *rows.T)
+        columns, state = list(obs.T), list(rows.T)
+        out = self._law(*columns[:5], *self._derivatives(columns, state), *state)
         columns = [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)) for v in out[1:]]
         return np.broadcast_to(np.asarray(out[0], dtype=np.float64), (n,)), np.stack(
             columns, axis=1
         )
 
     @abstractmethod
-    def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, *state: Any) -> tuple[Any, ...]:
+    def _law(
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, yd_dot: Any, yd_ddot: Any, *state: Any
+    ) -> tuple[Any, ...]:
         """One control step on floats or arrays.
 
         Args:
@@ -115,6 +132,9 @@ class Controller(Policy):
             x3: beam angle (rad).
             x4: beam angular velocity (rad/s).
             y_d: setpoint (m).
+            yd_dot: ẏ_d (m/s): exact from a v1 observation, else estimated
+                (:func:`reference_derivatives` on the state's ``yd_prev``, ``yd_rate``).
+            yd_ddot: ÿ_d (m/s²), likewise.
             *state: the columns of :attr:`state_fields`, ``initialised`` first (0 or 1).
 
         Returns:

@@ -13,7 +13,7 @@ from ballbeam_gym.space import Dimension
 from ballbeam_gym.validation import describe, reals
 
 from ._dsc_common import low_pass, voltage_58
-from .base import Controller, next_initialised, reference_derivatives
+from .base import Controller, next_initialised
 
 __all__ = ["DSC", "InfeasibleArcsineError"]
 
@@ -83,7 +83,7 @@ class DSC(Controller):
         self._decay = tuple(math.exp(-self.dt / t) for t in self.tau)
 
     def _law(
-        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any,
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, yd_dot: Any, yd_ddot: Any,
         initialised: Any, x2d: Any, x3d: Any, x4d: Any, f_prev: Any, infeasible_prev: Any,
         yd_prev: Any, yd_rate: Any,
     ) -> tuple[Any, ...]:  # fmt: skip
@@ -91,7 +91,6 @@ class DSC(Controller):
         c = self.c
         k1, k2, k3, k4 = self.k
         (tau2, tau3, tau4), (e2, e3, e4) = self.tau, self._decay
-        yd_dot, _ = reference_derivatives(y_d, yd_prev, yd_rate, initialised, self.dt)
         s1 = x1 - y_d
         x2d, x2d_dot, x2d_next = low_pass(-k1 * s1 + yd_dot, x2d, initialised, tau2, e2)
         s2 = x2 - x2d

@@ -14,7 +14,7 @@ from ballbeam_gym.params import BallBeamParams, Coefficients
 from ballbeam_gym.space import Dimension
 from ballbeam_gym.validation import real, reals
 
-from .base import Controller, next_initialised, reference_derivatives
+from .base import Controller, next_initialised
 
 __all__ = ["LQR", "linearise"]
 
@@ -116,12 +116,11 @@ class LQR(Controller):
         self.A_lin, self.B_lin = a, b
 
     def _law(
-        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any,
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, yd_dot: Any, yd_ddot: Any,
         initialised: Any, yd_prev: Any, yd_rate: Any,
     ) -> tuple[Any, ...]:  # fmt: skip
         """See :meth:`Controller._law`."""
         k1, k2, k3, k4 = self.K.tolist()
-        yd_dot, yd_ddot = reference_derivatives(y_d, yd_prev, yd_rate, initialised, self.dt)
         x3_ref = -yd_ddot / (self.c.A * self.c.g)  # the angle that accelerates the ball as y_d
         u_eq = equilibrium_voltage(y_d, 0.0, self.c)
         u = u_eq - (k1 * (x1 - y_d) + k2 * (x2 - yd_dot) + k3 * (x3 - x3_ref) + k4 * x4)

@@ -615,7 +615,9 @@ class NMPC(Controller):
             status = _ERROR
         return status, iterations, (w if status == _SOLVED else None)
 
-    def _law(self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, *state: Any) -> tuple[Any, ...]:
+    def _law(
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, yd_dot: Any, yd_ddot: Any, *state: Any
+    ) -> tuple[Any, ...]:
         """One env step of one row, on floats: hold, or estimate, solve and hold anew."""
         row = list(state)
         f = self.state_fields
@@ -665,9 +667,16 @@ class NMPC(Controller):
         u = u_eq - (k1 * (x[0] - y_d) + k2 * x[1] + k3 * x[2] + k4 * x[3]) - d_hat
         return min(max(u, -self.u_max), self.u_max) if math.isfinite(u) else 0.0
 
+    def _derivatives(self, obs: Any, row: Any) -> tuple[Any, Any]:
+        """ẏ_d, ÿ_d of a v1 observation; 0 for a v0 one (the setpoint is then taken as constant)."""
+        return (obs[5], obs[6]) if len(obs) >= 7 else (0.0, 0.0)
+
     def _act(self, obs: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A batch: the rows are solved one after the other."""
-        out = [self._law(*o, *r) for o, r in zip(obs.tolist(), rows.tolist(), strict=True)]
+        out = [
+            self._law(*o[:5], *self._derivatives(o, r), *r)
+            for o, r in zip(obs.tolist(), rows.tolist(), strict=True)
+        ]
         return np.array([o[0] for o in out]), np.array([o[1:] for o in out], dtype=np.float64)
 
     def solution(self, state: np.ndarray, row: int = 0) -> tuple[np.ndarray, np.ndarray]:

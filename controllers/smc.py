@@ -15,7 +15,7 @@ from ballbeam_gym.params import BallBeamParams
 from ballbeam_gym.space import Dimension
 from ballbeam_gym.validation import real
 
-from .base import Controller, next_initialised, reference_derivatives
+from .base import Controller, next_initialised
 
 __all__ = ["SMC"]
 
@@ -95,13 +95,12 @@ class SMC(Controller):
         self.gamma = (3.0 * p, -3.0 * p * p / a, -(p**3) / a)
 
     def _law(
-        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any,
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, yd_dot: Any, yd_ddot: Any,
         initialised: Any, s_prev: Any, yd_prev: Any, yd_rate: Any,
     ) -> tuple[Any, ...]:  # fmt: skip
         """See :meth:`Controller._law`."""
         c = self.c
         g1, g2, g3 = self.gamma
-        yd_dot, yd_ddot = reference_derivatives(y_d, yd_prev, yd_rate, initialised, self.dt)
         x3_ref = -yd_ddot / (c.A * c.g)  # the angle that accelerates the ball as y_d, as LQR's
         x3c = xp.clip(x3, -self.params.x3_stop, self.params.x3_stop)
         s = x4 + g1 * (x3 - x3_ref) + g2 * (x2 - yd_dot) + g3 * (x1 - y_d)

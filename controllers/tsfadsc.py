@@ -12,7 +12,7 @@ from ballbeam_gym.space import Dimension
 from ballbeam_gym.validation import describe, real, reals
 
 from ._dsc_common import low_pass, voltage_58
-from .base import Controller, next_initialised, reference_derivatives
+from .base import Controller, next_initialised
 
 __all__ = ["TSFADSC"]
 
@@ -171,7 +171,7 @@ class TSFADSC(Controller):
         return xp.clip(s / self.boundary_layer[i], -1.0, 1.0)
 
     def _law(
-        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any,
+        self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, yd_dot: Any, yd_ddot: Any,
         initialised: Any, x2d: Any, x3d: Any, x4d: Any,
         rho1: Any, rho2: Any, rho3: Any, rho4: Any, yd_prev: Any, yd_rate: Any,
     ) -> tuple[Any, ...]:  # fmt: skip
@@ -180,7 +180,6 @@ class TSFADSC(Controller):
         k1, k2, k3, k4 = self.k
         (tau2, tau3, tau4), (e2, e3, e4) = self.tau, self._decay
         b1, b2, b3, b4 = self.beta
-        yd_dot, _ = reference_derivatives(y_d, yd_prev, yd_rate, initialised, self.dt)
         s1 = x1 - y_d
         x2d, x2d_dot, x2d_next = low_pass(
             -k1 * s1 + yd_dot - rho1 * self._sw(s1, 0), x2d, initialised, tau2, e2
