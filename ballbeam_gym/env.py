@@ -328,8 +328,9 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
     | ``x0_low``          | sequence              | [0.05, 0, -0.08, 0] | random initial state, low corner |
     | ``x0_high``         | sequence              | [0.35, 0, 0.08, 0]  | random initial state, high corner |
     | ``target_range``    | (float, float)        | (0.1, 0.3)     | m |
-    | ``randomize_motor`` | float                 | 0.0            | draw K_t, K_b, R_a per reset within +-this fraction |
+    | ``randomize_motor`` | float                 | 0.0            | draw K_t = K_b and R_a per reset within +-this fraction |
     | ``model_mix``       | dict or None          | None           | ``{model: probability}`` drawn per reset |
+    | ``reference_mix``   | dict or None          | None           | ``target="random"``: ``{kind: probability}`` of profiles |
     | ``params``          | BallBeamParams        | Table I        | the plant, its stops and supply |
     | ``omega``           | float                 | 0.6            | T-S sector bound on \|x4\| (rad/s), ``model="fuzzy"`` |
     | ``uncertainty``     | callable or None      | None           | ``f(t, x, u) -> (df1, df2, df3, df4)`` added to x' (27) |
@@ -376,6 +377,7 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
         target_range: tuple[float, float] = (0.1, 0.3),
         randomize_motor: float = 0.0,
         model_mix: Mapping[str, float] | None = None,
+        reference_mix: Mapping[str, float] | None = None,
         params: BallBeamParams | None = None,
         omega: float = OMEGA,
         uncertainty: Uncertainty | None = None,
@@ -411,6 +413,7 @@ class BallBeamEnv(SimulationSettings, gym.Env[np.ndarray, np.ndarray]):
             model_mix=model_mix,
             horizon_s=self.horizon_s,
             derivative_bounds=self._derivative_bounds,
+            reference_mix=reference_mix,
         )
         self.backend = resolve_backend(backend)
         self._integrate: Callable[..., tuple[float, float, float, float, int]] = integrate

@@ -46,7 +46,7 @@ from .params import (
     BallBeamParams,
     resolve_ball,
 )
-from .references import Constant, Reference, reference_from_dict
+from .references import Constant, Ramp, Reference, Sine, Square, reference_from_dict
 from .validation import describe, flag, integer, real, reals
 
 __all__ = [
@@ -344,8 +344,12 @@ class ScenarioConfig:
         x0_high: upper corner of the random initial state.
         target_range: range of a random setpoint (m).
         model: the plant's model when neither ``model_mix`` nor a reset option chooses one.
-        randomize_motor: draw K_t, K_b and R_a per reset, each uniformly within this relative
-            half-width of ``params``' value (0.15: +-15 %); 0 keeps them.
+        randomize_motor: draw the motor per reset within this relative half-width of
+            ``params``' values (0.15: +-15 %), as a real motor varies: one factor for the motor
+            constant K_t = K_b (the same constant in SI units), one for R_a; 0 keeps them.
+        reference_mix: with ``target="random"``, ``{kind: probability}`` over ``"constant"``,
+            ``"sine"``, ``"square"``, ``"ramp"`` (summing to 1): the setpoint profile drawn per
+            reset (:func:`random_reference`); None: a constant setpoint in ``target_range``.
         model_mix: ``{model: probability}`` to draw the plant's model per reset (probabilities
             summing to 1), or ``None`` to use ``model``.
         horizon_s: the time of an episode's last step (s), over which setpoint profiles must stay
@@ -378,6 +382,7 @@ class ScenarioConfig:
         model_mix: Mapping[str, float] | None = None,
         horizon_s: float | None = None,
         derivative_bounds: tuple[float, float] | None = None,
+        reference_mix: Mapping[str, float] | None = None,
     ) -> None:
         self.params = params
         self.derivative_bounds = derivative_bounds
@@ -401,6 +406,9 @@ class ScenarioConfig:
             "ball_radius_range", ball_radius_range, *BALL_RADIUS_RANGE, "m"
         )
         self.target_range = _range("target_range", target_range, 1e-6, params.l - 1e-6, "m")
+        self.reference_mix = _reference_mix(reference_mix)
+        if self.reference_mix is not None and not self.target_is_random:
+            raise ValueError("reference_mix draws the setpoint per reset: it needs target='random'")
         low = validate_x0(x0_low, params)
         high = validate_x0(x0_high, params)
         if any(a > b for a, b in zip(low, high, strict=True)):
@@ -517,7 +525,13 @@ class ScenarioConfig:
             else:
                 ball = self._params_ball
         if target_is_random:
-            reference = Constant(float(rng.uniform(*self.target_range)))
+            if self.reference_mix is None:
+                reference = Constant(float(rng.uniform(*self.target_range)))
+            else:
+                kinds, weights = self.reference_mix
+                kind = kinds[int(np.searchsorted(weights, rng.random(), side="right"))]
+                reference = random_reference(rng, kind, self.target_range)
+                validate_reference(reference, self.params, self.horizon_s, self.derivative_bounds)
         if disturbance is None:
             disturbance = the_case.disturbance if the_case else _NO_DISTURBANCE
         if isinstance(disturbance, RandomPulse):
@@ -532,13 +546,14 @@ class ScenarioConfig:
         if plant is None:
             plant = self.params
             if self.randomize_motor > 0.0:
-                scale = rng.uniform(1.0 - self.randomize_motor, 1.0 + self.randomize_motor, 3)
+                # One motor constant (K_t = K_b in SI units: Table I gives both 0.1491), one
+                # armature resistance: the mismatch a real DC motor has.
+                k, r = rng.uniform(1.0 - self.randomize_motor, 1.0 + self.randomize_motor, 2)
                 plant = dataclasses.replace(
                     plant,
-                    **{
-                        f: getattr(plant, f) * float(k)
-                        for f, k in zip(MOTOR_FIELDS, scale, strict=True)
-                    },
+                    K_t=plant.K_t * float(k),
+                    K_b=plant.K_b * float(k),
+                    R_a=plant.R_a * float(r),
                 )
         model = o.model
         if model is None:
@@ -555,6 +570,83 @@ class ScenarioConfig:
             params=plant,
             model=model,
         )
+
+
+#: The profiles ``reference_mix`` draws from, and their ranges (:func:`random_reference`).
+REFERENCE_KINDS = ("constant", "sine", "square", "ramp")
+#: Sine: amplitude (m), period (s); square: half-width of the steps around the range's middle is
+#: at least this (m), period (s); ramp: least travel (m), when it starts (s), how long it lasts (s).
+SINE_AMPLITUDE_M = (0.02, 0.08)
+SINE_PERIOD_S = (6.0, 20.0)
+SQUARE_GAP_M = 0.02
+SQUARE_PERIOD_S = (8.0, 16.0)
+RAMP_TRAVEL_M = 0.05
+RAMP_START_S = (1.0, 4.0)
+RAMP_DURATION_S = (6.0, 14.0)
+
+
+def random_reference(
+    rng: np.random.Generator, kind: str, target_range: Sequence[float]
+) -> Reference:
+    """A setpoint profile of ``kind`` drawn inside ``target_range`` (m).
+
+    ``"constant"``: uniform in the range. ``"sine"``: amplitude in :data:`SINE_AMPLITUDE_M`
+    (at most half the range), centre so that it stays in the range, period in
+    :data:`SINE_PERIOD_S`, phase uniform. ``"square"``: its low level in the range's lower part,
+    its high in the upper part (at least :data:`SQUARE_GAP_M` from the middle), period in
+    :data:`SQUARE_PERIOD_S`, either start. ``"ramp"``: start and end in the range, at least
+    :data:`RAMP_TRAVEL_M` apart (a range shorter than that: its two ends), from
+    :data:`RAMP_START_S` on for :data:`RAMP_DURATION_S`.
+
+    Raises:
+        ValueError: for another kind.
+    """
+    lo, hi = float(target_range[0]), float(target_range[1])
+    if kind == "constant":
+        return Constant(float(rng.uniform(lo, hi)))
+    if kind == "sine":
+        amplitude = min(float(rng.uniform(*SINE_AMPLITUDE_M)), 0.5 * (hi - lo))
+        center = float(rng.uniform(lo + amplitude, hi - amplitude))
+        period = float(rng.uniform(*SINE_PERIOD_S))
+        return Sine(center, amplitude, period, float(rng.uniform(0.0, 2.0 * np.pi)))
+    if kind == "square":
+        mid = 0.5 * (lo + hi)
+        gap = min(SQUARE_GAP_M, 0.25 * (hi - lo))
+        low, high = float(rng.uniform(lo, mid - gap)), float(rng.uniform(mid + gap, hi))
+        return Square(low, high, float(rng.uniform(*SQUARE_PERIOD_S)), bool(rng.random() < 0.5))
+    if kind == "ramp":
+        start = float(rng.uniform(lo, hi))
+        room = [
+            (a, b) for a, b in ((lo, start - RAMP_TRAVEL_M), (start + RAMP_TRAVEL_M, hi)) if b > a
+        ]
+        if room:
+            a, b = room[int(rng.integers(len(room)))]
+            end = float(rng.uniform(a, b))
+        else:
+            end = hi if start - lo < hi - start else lo
+        t0 = float(rng.uniform(*RAMP_START_S))
+        return Ramp(start, end, t0, t0 + float(rng.uniform(*RAMP_DURATION_S)))
+    raise ValueError(f"unknown reference kind {kind!r}; valid are {list(REFERENCE_KINDS)}")
+
+
+def _reference_mix(mix: Mapping[str, float] | None) -> tuple[list[str], np.ndarray] | None:
+    """``reference_mix`` checked: kinds among :data:`REFERENCE_KINDS`, probabilities summing to 1."""
+    if mix is None:
+        return None
+    if not isinstance(mix, Mapping) or not mix:
+        raise ValueError(f"reference_mix must be a dict {{kind: probability}}, got {describe(mix)}")
+    unknown = sorted(set(mix) - set(REFERENCE_KINDS))
+    if unknown:
+        raise ValueError(
+            f"reference_mix: unknown kinds {unknown}; valid are {list(REFERENCE_KINDS)}"
+        )
+    kinds = sorted(mix, key=REFERENCE_KINDS.index)
+    p = np.array([real(mix[k], f"reference_mix[{k!r}]", low=0.0, high=1.0) for k in kinds])
+    if abs(float(p.sum()) - 1.0) > 1e-9:
+        raise ValueError(f"reference_mix probabilities must sum to 1, got {float(p.sum())!r}")
+    cumulative = np.cumsum(p)
+    cumulative[-1] = 1.0
+    return kinds, cumulative
 
 
 def _model_mix(mix: Mapping[str, float] | None) -> tuple[list[str], np.ndarray] | None:

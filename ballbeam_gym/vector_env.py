@@ -127,6 +127,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         target_range: tuple[float, float] = (0.1, 0.3),
         randomize_motor: float = 0.0,
         model_mix: Mapping[str, float] | None = None,
+        reference_mix: Mapping[str, float] | None = None,
         params: BallBeamParams | None = None,
         omega: float = OMEGA,
         uncertainty: Uncertainty | None = None,
@@ -168,7 +169,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             randomize_ball=randomize_ball, ball_mass_range=ball_mass_range,
             ball_radius_range=ball_radius_range, x0_low=x0_low, x0_high=x0_high,
             target_range=target_range, model=model, randomize_motor=randomize_motor,
-            model_mix=model_mix, horizon_s=self.horizon_s,
+            model_mix=model_mix, reference_mix=reference_mix, horizon_s=self.horizon_s,
         )  # fmt: skip
         rows = _split(settings, n)
         if rows is None:

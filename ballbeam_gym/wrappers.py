@@ -27,8 +27,9 @@ them on arrays, one entry per row of a :class:`~ballbeam_gym.vector_env.BallBeam
 row i equals ``RigWrapper(BallBeamEnv(...))`` reset with ``seed + i``, observation for observation,
 across autoresets (tested).
 
-The wrappers keep the env's observation layout ``[x1, x2, x3, x4, y_d]`` (y_d is known exactly),
-so every controller and agent runs on them unchanged; ``info["true_observation"]`` has what the env
+The wrappers keep the env's observation layout: x1..x4 are measured, ``y_d`` (and, in
+``BallBeam-v1``'s observation, its derivatives and preview) is known exactly, so every controller and
+agent runs on them unchanged; ``info["true_observation"]`` has what the env
 itself observed, and ``info["voltage"]`` the voltage the motor actually got. Every argument is
 checked: numbers must be real numbers, flags real bools.
 
@@ -36,8 +37,9 @@ checked: numbers must be real numbers, flags real bools.
 vector env: ``venv.unwrapped._rngs[i]``, the generator its episodes are drawn from), so a seed fixes
 the noisy trajectory. At each reset, in this order: the env draws its episode (the scenario), the
 actuator draws the episode's delay (only if ``delay_steps`` is a pair ``(low, high)``, one
-``integers(low, high, endpoint=True)``), the sensors draw the noise of the first measurement; then
-one ``standard_normal()`` per measurement (only with ``noise=True`` and ``position_noise_std > 0``;
+``integers(low, high, endpoint=True)``), the sensors draw whether the episode is noisy (only with
+``noise_probability`` set, one ``random()``) and the noise of the first measurement; then one
+``standard_normal()`` per measurement (only in a noisy episode, with ``position_noise_std > 0``;
 otherwise nothing is drawn).
 
 Example:
@@ -82,6 +84,7 @@ __all__ = [
 _SENSOR_KEYS = (
     "position_range",
     "position_noise_std",
+    "noise_probability",
     "encoder_cpr",
     "velocity_cutoff_hz",
     "velocity_estimation",
@@ -276,6 +279,7 @@ class _SensorSettings:
         encoder_cpr: int = 2000,
         velocity_cutoff_hz: tuple[float, float] = (25.0, 50.0),
         velocity_estimation: bool = True,
+        noise_probability: float | None = None,
     ) -> None:
         self.adc_bits = integer(adc_bits, "adc_bits", low=1, high=24)
         if position_range is None:
@@ -320,6 +324,20 @@ class _SensorSettings:
         )
         self._dt = dt
         self._noisy = self.noise and self.position_noise_std > 0.0
+        if noise_probability is not None:
+            if not self.noise:
+                raise ValueError(
+                    "noise_probability is the share of episodes with the position noise on: it "
+                    "needs noise=True"
+                )
+            noise_probability = real(noise_probability, "noise_probability", low=0.0, high=1.0)
+        self.noise_probability = noise_probability
+
+    def _draw_noisy(self, rng: np.random.Generator) -> bool:
+        """Whether this episode's readings are noisy: a draw when ``noise_probability`` is set."""
+        if self.noise_probability is None:
+            return self._noisy
+        return self._noisy and bool(rng.random() < self.noise_probability)
 
 
 class _ActuatorSettings:
@@ -368,6 +386,8 @@ class RigSensors(_SensorSettings, gym.ObservationWrapper, gym.utils.RecordConstr
             velocity estimates.
         velocity_estimation: estimate x2 and x4 from the measurements (the rig); ``False`` passes the
             env's true velocities through (to study the other elements alone).
+        noise_probability: with ``noise=True``, the share of episodes whose readings are noisy
+            (drawn at each reset, after the delay); None: every episode.
 
     Example:
         >>> env = RigSensors(gym.make("BallBeam-v0", case=1), adc_bits=10)
@@ -383,27 +403,30 @@ class RigSensors(_SensorSettings, gym.ObservationWrapper, gym.utils.RecordConstr
         encoder_cpr: int = 2000,
         velocity_cutoff_hz: tuple[float, float] = (25.0, 50.0),
         velocity_estimation: bool = True,
+        noise_probability: float | None = None,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, adc_bits=adc_bits, position_range=position_range, noise=noise,
             position_noise_std=position_noise_std, encoder_cpr=encoder_cpr,
             velocity_cutoff_hz=velocity_cutoff_hz, velocity_estimation=velocity_estimation,
+            noise_probability=noise_probability,
         )  # fmt: skip
         gym.ObservationWrapper.__init__(self, env)
         self._configure_sensors(
             env.unwrapped.params, env.unwrapped.dt, adc_bits=adc_bits,
             position_range=position_range, noise=noise, position_noise_std=position_noise_std,
             encoder_cpr=encoder_cpr, velocity_cutoff_hz=velocity_cutoff_hz,
-            velocity_estimation=velocity_estimation,
+            velocity_estimation=velocity_estimation, noise_probability=noise_probability,
         )  # fmt: skip
         self._previous: tuple[float, float] | None = None
         self._velocity = (0.0, 0.0)
+        self._episode_noisy = self._noisy
 
     # --- the measurements ------------------------------------------------------------------------
     def measure_position(self, x1: float) -> float:
         """The ADC reading of the ball position (m): (noise,) saturation, quantisation."""
         noise = 0.0
-        if self._noisy:
+        if self._episode_noisy:
             noise = self.position_noise_std * float(self.np_random.standard_normal())
         lo, hi = self.position_range
         return adc_reading(float(x1), lo, hi, self.position_lsb, noise)
@@ -417,6 +440,7 @@ class RigSensors(_SensorSettings, gym.ObservationWrapper, gym.utils.RecordConstr
         obs, info = self.env.reset(**kwargs)
         self._previous = None
         self._velocity = (0.0, 0.0)
+        self._episode_noisy = self._draw_noisy(self.np_random)
         info["true_observation"] = obs
         return self.observation(obs), info
 
@@ -427,11 +451,11 @@ class RigSensors(_SensorSettings, gym.ObservationWrapper, gym.utils.RecordConstr
         return self.observation(obs), reward, terminated, truncated, info
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
-        """Measured ``[x1, x2, x3, x4, y_d]`` from the true observation."""
-        x1, x2, x3, x4, y_d = observation.tolist()
+        """The measured observation: x1..x4 measured; y_d (and v1's derivatives, preview) exact."""
+        x1, x2, x3, x4, *reference = observation.tolist()
         p, a = self.measure_position(x1), self.measure_angle(x3)
         if not self.velocity_estimation:
-            return np.array((p, x2, a, x4, y_d), dtype=np.float32)
+            return np.array((p, x2, a, x4, *reference), dtype=np.float32)
         if self._previous is not None:
             (p0, a0), (v_ball, v_beam) = self._previous, self._velocity
             self._velocity = (
@@ -439,7 +463,7 @@ class RigSensors(_SensorSettings, gym.ObservationWrapper, gym.utils.RecordConstr
                 velocity_estimate(v_beam, a, a0, self._gains[1], self._dt),
             )
         self._previous = (p, a)
-        return np.array((p, self._velocity[0], a, self._velocity[1], y_d), dtype=np.float32)
+        return np.array((p, self._velocity[0], a, self._velocity[1], *reference), dtype=np.float32)
 
 
 class RigActuator(_ActuatorSettings, gym.ActionWrapper, gym.utils.RecordConstructorArgs):
@@ -615,7 +639,9 @@ class RigVectorWrapper(_SensorSettings, _ActuatorSettings, VectorWrapper):
         self._a = np.zeros(n)
         self._v_ball = np.zeros(n)  # velocity estimates
         self._v_beam = np.zeros(n)
-        self._obs = np.zeros((n, 5), dtype=np.float32)  # last measured observations
+        width = base.single_observation_space.shape[0]
+        self._obs = np.zeros((n, width), dtype=np.float32)  # last measured observations
+        self._row_noisy = np.full(n, self._noisy)  # whether each row's episode is noisy
         self._ended = np.zeros(n, dtype=bool)  # rows the env resets on the next step (NEXT_STEP)
         self._started = False
 
@@ -713,12 +739,18 @@ class RigVectorWrapper(_SensorSettings, _ActuatorSettings, VectorWrapper):
 
     # --- helpers ----------------------------------------------------------------------------------
     def _noise(self, rows: np.ndarray | None = None) -> np.ndarray | None:
-        """One noise sample (m) per row (all rows, or ``rows``), each from the row's generator."""
+        """One noise sample (m) per row (all rows, or ``rows``), from the row's generator.
+
+        Only the rows whose episode is noisy draw (their sample; the others 0), as the single
+        wrapper draws only in a noisy episode.
+        """
         if not self._noisy:
             return None
         rngs = self._base._rngs
-        chosen = rngs if rows is None else [rngs[i] for i in rows]
-        return self.position_noise_std * np.array([g.standard_normal() for g in chosen])
+        index = np.arange(self.num_envs) if rows is None else np.asarray(rows)
+        return self.position_noise_std * np.array(
+            [rngs[i].standard_normal() if self._row_noisy[i] else 0.0 for i in index]
+        )
 
     def _angles(self, x3: np.ndarray) -> np.ndarray:
         if self._encoder is None:
@@ -753,6 +785,9 @@ class RigVectorWrapper(_SensorSettings, _ActuatorSettings, VectorWrapper):
             for i in rows:
                 delay[i] = _draw_delay(rngs[i], *self._delay_range)
             self.delay = delay
+        if self.noise_probability is not None:
+            for i in rows:
+                self._row_noisy[i] = self._draw_noisy(rngs[i])
         if self._line:
             fresh = np.zeros(self.num_envs, dtype=bool)
             fresh[rows] = True
