@@ -61,6 +61,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 __all__ = [
+    "COEFFICIENT_FIELDS",
     "NOMINAL_BALL",
     "NOMINAL_INERTIA_FACTOR",
     "SMALL_BALL",
@@ -68,6 +69,7 @@ __all__ = [
     "BallBeamParams",
     "Coefficients",
     "ball_coefficients",
+    "derive_coefficients",
     "resolve_ball",
 ]
 
@@ -166,11 +168,24 @@ def resolve_ball(ball: Any) -> Ball:
     )
 
 
+#: The fields of :class:`BallBeamParams` the equations depend on (all but the stops and the
+#: supply): the arguments of :func:`derive_coefficients`.
+COEFFICIENT_FIELDS = (
+    "m_B", "R", "J_B", "m_b", "l", "d", "J_b", "K_b", "K_t", "R_a", "g", "n", "J_m",
+)  # fmt: skip
+
+
+def _effective_mass(m_B: Any, R: Any, J_B: Any) -> Any:
+    """m_B + J_B / R^2 (kg), of floats, arrays or symbols."""
+    return m_B + J_B / R**2
+
+
 class Coefficients(NamedTuple):
     """The constants of eqs. (6)-(8) in the form the equations use.
 
     Each field is a float, or for a batch of plants with different balls a NumPy array of one value
-    per plant. Built by :meth:`BallBeamParams.coefficients`.
+    per plant, or a CasADi expression for symbolic parameters. Built by
+    :meth:`BallBeamParams.coefficients` (floats) and :func:`derive_coefficients` (anything).
     """
 
     A: Any  #: A = (1 + J_B / (m_B R^2))^-1 (-)
@@ -239,7 +254,7 @@ class BallBeamParams:
     @property
     def A(self) -> float:
         """A = (1 + J_B / (m_B R^2))^-1, eq. (6) (-); 0.70854 for Table I (erratum: J_B, not J_b)."""
-        return 1.0 / (1.0 + self.J_B / (self.m_B * self.R**2))
+        return self.coefficients().A
 
     def B(self, x1: Any) -> Any:
         """The inverse inertia ``B(x1) = (J_B + J_b + m_B x1^2)^-1`` of eq. (6) (1 / (kg m^2)).
@@ -255,27 +270,27 @@ class BallBeamParams:
 
         The paper writes K_b for the torque constant; Table I has K_t = K_b, so the value is the same.
         """
-        return self.n * self.K_t * self.l / (self.R_a * self.d)
+        return self.coefficients().C
 
     @property
     def D(self) -> float:
         """D = n^2 K_t K_b l^2 / (R_a d^2), eq. (6) (N m s / rad); 2.07378 for Table I."""
-        return (self.n * self.l) ** 2 * self.K_t * self.K_b / (self.R_a * self.d**2)
+        return self.coefficients().D
 
     @property
     def E(self) -> float:
         """E = l m_b g / 2, eq. (6): weight torque of the beam (N m); 0.65464 for Table I."""
-        return 0.5 * self.l * self.m_b * self.g
+        return self.coefficients().E
 
     @property
     def F(self) -> float:
         """F = m_B g, eq. (6): weight of the ball (N); 0.27636 for Table I."""
-        return self.m_B * self.g
+        return self.coefficients().F
 
     @property
     def G(self) -> float:
         """G = 2 m_B, eq. (6) (kg); 0.0564 for Table I."""
-        return 2.0 * self.m_B
+        return self.coefficients().G
 
     @property
     def x3_singular(self) -> float:
@@ -285,25 +300,57 @@ class BallBeamParams:
     @property
     def effective_ball_mass(self) -> float:
         """m_B + J_B / R^2 (kg): the ball's inertia along the beam; tau_B divides by it (eq. (3))."""
-        return self.m_B + self.J_B / self.R**2
+        return _effective_mass(self.m_B, self.R, self.J_B)
 
     def coefficients(self) -> Coefficients:
         """The constants the equations of :mod:`ballbeam_gym.dynamics` use, as floats."""
-        return Coefficients(
-            A=self.A,
-            J0=self.J_B + self.J_b,
-            m_B=self.m_B,
-            C=self.C,
-            D=self.D,
-            E=self.E,
-            F=self.F,
-            G=self.G,
-            g=self.g,
-            l=self.l,
-            l_over_d=self.l / self.d,
-            inv_m_eff=1.0 / self.effective_ball_mass,
-            J_m_n2=self.J_m * self.n**2,
-        )
+        return derive_coefficients(**{name: getattr(self, name) for name in COEFFICIENT_FIELDS})
+
+
+def derive_coefficients(
+    m_B: Any, R: Any, J_B: Any, m_b: Any, l: Any, d: Any, J_b: Any,  # noqa: E741
+    K_b: Any, K_t: Any, R_a: Any, g: Any, n: Any, J_m: Any,
+) -> Coefficients:  # fmt: skip
+    """The constants of eqs. (6)-(8) from the fields of Table I, on any numbers or symbols.
+
+    The one place the derived constants are computed: :meth:`BallBeamParams.coefficients` calls it
+    with the (validated) floats of a parameter set, :class:`ballbeam_gym.model.BallBeamModel` with
+    CasADi symbols for the parameters a user identifies or designs against. Nothing is validated
+    here: symbols cannot be, and floats were by :class:`BallBeamParams`.
+
+    Args:
+        m_B: ball mass (kg).
+        R: ball radius (m).
+        J_B: ball inertia (kg m^2).
+        m_b: beam mass (kg).
+        l: beam length (m).
+        d: radius of the large gear (m).
+        J_b: beam inertia (kg m^2).
+        K_b: back-EMF constant (V s/rad).
+        K_t: torque constant (N m/A).
+        R_a: armature resistance (ohm).
+        g: acceleration of gravity (m/s^2).
+        n: gear ratio (-).
+        J_m: rotor inertia (kg m^2), consistent model only.
+
+    Returns:
+        The coefficients, each of the type the operations on the arguments give.
+    """
+    return Coefficients(
+        A=1.0 / (1.0 + J_B / (m_B * R**2)),
+        J0=J_B + J_b,
+        m_B=m_B,
+        C=n * K_t * l / (R_a * d),
+        D=(n * l) ** 2 * K_t * K_b / (R_a * d**2),
+        E=0.5 * l * m_b * g,
+        F=m_B * g,
+        G=2.0 * m_B,
+        g=g,
+        l=l,
+        l_over_d=l / d,
+        inv_m_eff=1.0 / _effective_mass(m_B, R, J_B),
+        J_m_n2=J_m * n**2,
+    )
 
 
 @functools.lru_cache(maxsize=4096)

@@ -1,8 +1,8 @@
 """Nonlinear model-predictive control on the nominal model (7), with the rig's constraints.
 
-CasADi builds the optimal control problem once per :class:`NMPC` object from the project's own
-equations (:func:`ballbeam_gym.integrator.rk4_step` over (7) of :mod:`ballbeam_gym.dynamics`,
-evaluated on CasADi symbols through :mod:`ballbeam_gym._xp`), and a structure-exploiting
+CasADi builds the optimal control problem once per :class:`NMPC` object from the public model
+(:class:`ballbeam_gym.model.BallBeamModel`: its step Phi over (7), the project's own RK4 evaluated
+on CasADi symbols, as :func:`ballbeam_gym.adapters.casadi_functions` gives it), and a structure-exploiting
 interior-point solver (fatrop, by default) solves it at every control instant. CasADi is an
 optional dependency: ``pip install "ballbeam-tsfadsc[mpc]"``.
 """
@@ -16,8 +16,10 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from ballbeam_gym.adapters import casadi_functions
 from ballbeam_gym.dynamics import equilibrium_voltage
-from ballbeam_gym.integrator import DT_INTERNAL, NOMINAL, SIMPLIFIED, integrate, rk4_step
+from ballbeam_gym.integrator import DT_INTERNAL
+from ballbeam_gym.model import BallBeamModel
 from ballbeam_gym.params import BallBeamParams
 
 from ._dsc_common import check_gains
@@ -41,8 +43,8 @@ _SOLVED, _NOT_CONVERGED, _INFEASIBLE, _ERROR = 1, 2, 3, 4
 SOLVERS = ("fatrop", "ipopt", "sqpmethod")
 #: What a solve starts from (see the class docstring, **Measurement**).
 MEASUREMENTS = ("mean", "last")
-#: Model codes of the prediction model.
-_MODELS = {"nominal": NOMINAL, "simplified": SIMPLIFIED}
+#: The prediction models.
+_MODELS = ("nominal", "simplified")
 _NX = 4
 
 
@@ -70,9 +72,10 @@ class NMPC(Controller):
     **Prediction model.** The design parameters' nominal model (7) (``model="nominal"``), the
     model the env simulates by default. (8) is the worse choice here: near the stops it overstates
     the motor's authority (``cos(l x3/d) = 0.58`` at 0.095 rad where (7)'s ``cos(theta)`` is 0.32),
-    and the stops are where the constraints act. Discretised on the control grid by
-    :func:`~ballbeam_gym.integrator.rk4_step` (classical RK4, the beam angle held inside the stops
-    in its stages, as in the env), ``rk4_substeps`` steps per control period T_s:
+    and the stops are where the constraints act. Discretised on the control grid by the public
+    model's step :meth:`~ballbeam_gym.model.BallBeamModel.phi` (classical RK4, the beam angle held
+    inside the stops in its stages, as in the env, without the stops' projection after each step:
+    the stops are constraints here), ``rk4_substeps`` steps per control period T_s:
     ``x_{k+1} = Phi(x_k, u_k + d)``, with multiple shooting (every node's state is a decision
     variable, tied to the next by a gap constraint). Two steps of 10 ms, because one step of 20 ms
     sits near RK4's stability limit for the beam's back-EMF mode (``D B(x1) ~ 110 1/s``:
@@ -119,7 +122,7 @@ class NMPC(Controller):
     constant, estimated at every solve from the one-step prediction error::
 
         x̂  = Phi_1ms(x_prev, u_prev + d̂)     the design model integrated as the env does
-                                              (integrate(): 1 ms RK4 steps, the stops)
+                                              (BallBeamModel.phi: 1 ms RK4 steps, the stops)
         d̂ <- sat_{d_max}( d̂ + kappa Gamma^T (x - x̂) / (Gamma^T Gamma) ),   Gamma = dPhi/du
 
     a least-squares fit with gain kappa (``estimator_gain`` = 0.2, a time constant of about five
@@ -311,16 +314,15 @@ class NMPC(Controller):
         """The CasADi functions and the solver, once per object."""
         ca = _import_casadi()
         p, c, n = self.params, self.c, self.horizon
-        code = _MODELS[self.model]
+        #: The design model: the public model (ballbeam_gym.model) of the design parameters.
+        self.design_model = BallBeamModel(self.model, p)
+        h = self.control_period / self.rk4_substeps
+        #: Phi(x, u): the prediction model on the control grid, the public model's step without
+        #: the stops' projection (the stops are constraints here).
+        self.phi = casadi_functions(self.design_model, self.control_period, h=h, stops=False).phi
         x = ca.SX.sym("x", _NX)
         u = ca.SX.sym("u")
-        h = self.control_period / self.rk4_substeps
-        xs = [x[i] for i in range(_NX)]
-        for _ in range(self.rk4_substeps):
-            xs = list(rk4_step(code, *xs, u, 0.0, (0.0,) * _NX, c, 0.6, h, p.x3_stop))
-        x_next = ca.vertcat(*xs)
-        #: Phi(x, u): the prediction model on the control grid.
-        self.phi = ca.Function("phi", [x, u], [x_next], ["x", "u"], ["x_next"])
+        x_next = self.phi(x, u)
         self._gamma = ca.Function("gamma", [x, u], [ca.jacobian(x_next, u)])
         jac = ca.Function("linearisation", [x, u], [ca.jacobian(x_next, x), ca.jacobian(x_next, u)])
 
@@ -477,11 +479,7 @@ class NMPC(Controller):
         f = self.state_fields
         x_prev = row[f.index("x1_prev") : f.index("x4_prev") + 1]
         u_prev = row[f.index("held_voltage")] + d_hat
-        p = self.params
-        predicted = integrate(
-            _MODELS[self.model], *x_prev, u_prev, 0, self._ticks, (0, 0, 0.0), self.c, 0.6,
-            self._h_fine, p.x3_stop,
-        )[:_NX]  # fmt: skip
+        predicted = self.design_model.phi(x_prev, u_prev, self.control_period, h=self._h_fine)
         gamma = self._gamma(x_prev, u_prev).full().ravel()
         error = np.asarray(x) - np.asarray(predicted)
         step = self.estimator_gain * float(gamma @ error) / float(gamma @ gamma)
