@@ -222,10 +222,6 @@ class BallBeamModel:
         >>> lin = m.linearise_discrete(0.2, dt=0.02)  # (A, B) of a 20 ms zero-order hold
     """
 
-    #: Number of states and of control inputs.
-    nx = _NX
-    nu = 1
-
     def __init__(
         self,
         model: str = "nominal",
@@ -355,16 +351,7 @@ class BallBeamModel:
         n = substeps(dt, h)
         components, symbolic = self._state(x)
         u, tau_B = self._input("u", u), self._input("tau_B", tau_B)
-        x3_stop = self.params.x3_stop
-        if stops:
-            out = integrate(
-                self.code, *components, u, 0, n, (0, n, tau_B), self.c, self.omega, h, x3_stop
-            )[:_NX]
-        else:
-            out = tuple(components)
-            for _ in range(n):
-                out = rk4_step(self.code, *out, u, tau_B, _ZERO_DF, self.c, self.omega, h, x3_stop)
-        return self._pack(out, symbolic)
+        return self._pack(self._steps(components, u, tau_B, n, h, stops), symbolic)
 
     # --- equilibria, costs ------------------------------------------------------------------------
     def equilibrium_voltage(self, x1: Any, x3: Any = 0.0) -> Any:
@@ -573,14 +560,20 @@ class BallBeamModel:
         if key[0] == "f":
             return _state_derivative(self.code, *x, u, tau_B, self.c, self.omega)
         _, n, h, stops = key
+        return self._steps(x, u, tau_B, n, h, stops)
+
+    def _steps(
+        self, x: list[Any], u: Any, tau_B: Any, n: int, h: float, stops: bool
+    ) -> tuple[Any, ...]:
+        """The env's integrator: n RK4 steps of h, the voltage and the force held."""
         x3_stop = self.params.x3_stop
         if stops:
-            return integrate(self.code, *x, u, 0, n, (0, n, tau_B), self.c, self.omega, h, x3_stop)[
-                :_NX
-            ]
+            force = (0, n, tau_B)  # (start tick, end tick, N): the whole period
+            return integrate(self.code, *x, u, 0, n, force, self.c, self.omega, h, x3_stop)[:_NX]
+        state = tuple(x)
         for _ in range(n):
-            x = rk4_step(self.code, *x, u, tau_B, _ZERO_DF, self.c, self.omega, h, x3_stop)
-        return tuple(x)
+            state = rk4_step(self.code, *state, u, tau_B, _ZERO_DF, self.c, self.omega, h, x3_stop)
+        return state
 
     def _jacobians(self, key: tuple[Any, ...], x: Any, u: Any, tau_B: Any) -> tuple[Any, Any, Any]:
         point = np.concatenate([_real_array("x", x).reshape(_NX), [float(u), float(tau_B)]])
@@ -597,8 +590,6 @@ class BallBeamModel:
                     self._jacobian_functions[key] = ca.Function("jacobian", [z], [jac])
                 jac = self._jacobian_functions[key](point).full()
             return jac[:, :_NX], jac[:, _NX : _NX + 1], jac[:, _NX + 1 :]
-        if self.is_symbolic:  # pragma: no cover - symbols imply CasADi
-            raise ValueError("symbolic parameters need CasADi")
         columns = []
         for j in range(_NX + 2):
             z = point.astype(np.complex128)
