@@ -39,13 +39,16 @@ _ESTIMATE = ("dx1_hat", "dx2_hat", "dx3_hat", "dx4_hat", "d_hat")
 class LQG(Policy):
     """Discrete LQG with an input-disturbance estimate, designed on the public model (7).
 
-    The filter estimates ``[x - x_eq, d]`` of ``dx+ = A dx + B (u - u_eq + d)``, ``d+ = d + w_d``,
-    from ``y = [x1, x3]``, with the voltage entering through process noise w_u too. The
-    measurement noise is the rig's: the ball's position 0.5 mm rms (its ADC's noise, 12 bits over
-    the 0.4 m beam add 0.03 mm) and the beam's angle one encoder count, ``2 pi / 2000 / n`` at the
-    motor seen through the lever, ``7.5e-5`` rad, as the standard deviation of a uniform count
-    (``/ sqrt(12)``). The filter is the current-estimator form of the stationary Kalman filter
-    (the measurement of this step corrects the prediction before the voltage is computed).
+    The filter estimates ``[x - x_eq, d]`` of ``dx+ = A dx + B (u - u_eq + d) + B w_u + B_tau w_tau``,
+    ``d+ = d + w_d``, from ``y = [x1, x3]``. The measurement noise is the rig's: 0.5 mm rms on the
+    ball's position (its ADC's noise; the 12-bit quantisation over 0.4 m adds 0.03 mm) and, on the
+    beam's angle, one encoder count seen through gear and lever, ``(d/l) 2 pi / (2000 n)`` =
+    7.5e-5 rad, as a uniform error (``/ sqrt(12)``: 2.2e-5 rad rms). The process noise on the ball
+    (``w_tau``, a force) lets the filter follow the ball where the linear model is wrong (far from
+    the setpoint, under a force pulse); without it the filter trusted the model's ball row and case
+    1 settled in 6.2 s instead of 2.3 s. The filter is the current-estimator form of the stationary
+    Kalman filter (the measurement of this step corrects the prediction before the voltage is
+    computed); a fresh row starts from its first observation, velocities included, and d̂ = 0.
 
     Args:
         dt: the env's control period (s): the controller runs and is designed at it.
@@ -54,6 +57,7 @@ class LQG(Policy):
             1 rad/s).
         r: the LQR's weight of the voltage (Bryson: 4 V).
         voltage_noise_v: standard deviation of the process noise on the voltage (V), per step.
+        force_noise_n: standard deviation of the process noise on the ball (N), per step.
         disturbance_rate_v: standard deviation of the input disturbance's random walk (V), per
             step.
         position_noise_m: standard deviation of the measured x1 (m).
