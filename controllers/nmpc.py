@@ -2,9 +2,9 @@
 
 CasADi builds the optimal control problem once per :class:`NMPC` object from the public model
 (:class:`ballbeam_gym.model.BallBeamModel`: its step Phi over (7), the project's own RK4 evaluated
-on CasADi symbols, as :func:`ballbeam_gym.adapters.casadi_functions` gives it), and a structure-exploiting
-interior-point solver (fatrop, by default) solves it at every control instant. CasADi is an
-optional dependency: ``pip install "ballbeam-tsfadsc[mpc]"``.
+on CasADi symbols, as :func:`ballbeam_gym.adapters.casadi_functions` gives it), and a
+structure-exploiting interior-point solver (fatrop, by default) solves it at every control
+instant. CasADi is an optional dependency: ``pip install "ballbeam-tsfadsc[mpc]"``.
 """
 
 from __future__ import annotations
