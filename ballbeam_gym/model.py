@@ -298,14 +298,8 @@ class BallBeamModel:
         """
         components, symbolic = self._state(x)
         u, tau_B = self._input("u", u), self._input("tau_B", tau_B)
-        if not symbolic and self.code != SIMPLIFIED:
-            x3 = np.asarray(components[2])
-            limit = self.constraints.x3_singular
-            if (np.abs(x3) >= limit).any():
-                raise ValueError(
-                    f"x3 = {components[2]!r} rad: model {self.name!r} exists only for "
-                    f"|x3| < asin(d/l) = {limit:.6g} rad (the stops are at {self.params.x3_stop} rad)"
-                )
+        if not symbolic:
+            self._check_angle(components[2])
         out = _state_derivative(self.code, *components, u, tau_B, self.c, self.omega)
         return self._pack(out, symbolic)
 
@@ -355,7 +349,7 @@ class BallBeamModel:
 
     # --- equilibria, costs ------------------------------------------------------------------------
     def equilibrium_voltage(self, x1: Any, x3: Any = 0.0) -> Any:
-        """The voltage that holds the beam still (``x4' = 0``) at angle x3, ball at rest at x1.
+        """The voltage that holds the beam still (``x4' = 0``) at angle x3, the ball still at x1.
 
         Every model's beam row is affine in u, so this is ``-f4(u=0) / (f4(u=1) - f4(u=0))``
         with ``x2 = x4 = 0``, from the model's own f. The plant is in equilibrium only at
@@ -368,7 +362,14 @@ class BallBeamModel:
 
         Returns:
             The voltage (V), of the type of the operands.
+
+        Raises:
+            ValueError: for numbers that are not finite reals, or an angle where the model does
+                not exist (see :meth:`f`).
         """
+        if not (self.is_symbolic or _is_casadi(x1) or _is_casadi(x3)):
+            x1, x3 = self._input("x1", x1), self._input("x3", x3)
+            self._check_angle(x3)
         zero = _state_derivative(self.code, x1, 0.0, x3, 0.0, 0.0, 0.0, self.c, self.omega)[3]
         one = _state_derivative(self.code, x1, 0.0, x3, 0.0, 1.0, 0.0, self.c, self.omega)[3]
         return -zero / (one - zero)
@@ -547,6 +548,15 @@ class BallBeamModel:
             return value
         arr = _real_array(name, value)
         return float(arr) if arr.ndim == 0 else arr
+
+    def _check_angle(self, x3: Any) -> None:
+        """Refuse a numeric angle at or beyond asin(d/l) under a model that ends there."""
+        limit = self.constraints.x3_singular
+        if self.code != SIMPLIFIED and (np.abs(np.asarray(x3)) >= limit).any():
+            raise ValueError(
+                f"x3 = {x3!r} rad: model {self.name!r} exists only for |x3| < asin(d/l) = "
+                f"{limit:.6g} rad (the stops are at {self.params.x3_stop} rad)"
+            )
 
     def _pack(self, out: tuple[Any, ...], symbolic: bool) -> Any:
         if symbolic or any(_is_casadi(v) for v in out):

@@ -172,6 +172,11 @@ def test_equilibrium_voltage_holds_the_model_still(model):
         assert m.f([x1, 0.0, x3, 0.0], u)[3] == pytest.approx(0.0, abs=1e-12)
     with pytest.raises(ValueError, match="x1 must be"):
         m.equilibrium(0.5)
+    with pytest.raises(ValueError, match="x1 must be finite"):
+        m.equilibrium_voltage(np.nan)
+    if model != "simplified":
+        with pytest.raises(ValueError, match="exists only for"):
+            m.equilibrium_voltage(0.2, 0.11)
 
 
 def test_constraints_are_the_rigs_limits_and_the_stage_cost_vanishes_at_the_setpoint():
