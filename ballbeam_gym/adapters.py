@@ -205,6 +205,7 @@ def control_ss(linear: LinearModel, *, name: str = "ballbeam_linear") -> Any:
         The system: states and outputs ``x1..x4``, inputs ``u``, ``tau_B``.
 
     Raises:
+        ValueError: for anything but a LinearModel.
         ImportError: without python-control.
     """
     ct = _import("control")
