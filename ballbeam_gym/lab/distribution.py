@@ -10,15 +10,17 @@ draws of that very env (:func:`draw_episodes`), so both see one distribution, by
 |---------|--------------|
 | start x(0) | uniform in [0.05, -0.1, -0.08, -0.3] - [0.35, 0.1, 0.08, 0.3] (m, m/s, rad, rad/s) |
 | ball | m_B uniform in [18, 32] g, R in [8, 10] mm (both of the paper's balls inside) |
-| setpoint | constant, uniform in [0.1, 0.3] m, in 60 % of the episodes; a sine, a square wave or a ramp inside that range in 15, 10 and 15 % (:func:`~ballbeam_gym.scenarios.random_reference`) |
-| force pulse | in half the episodes: 0.05-0.2 s long, up to 0.04 N of either sign, from 2 to 16 s (:class:`~ballbeam_gym.disturbances.RandomPulse`) |
+| setpoint | constant, uniform in [0.1, 0.3] m (60 %); a sine, square wave, ramp in that range (15, 10, 15 %) |
+| force pulse | half the episodes: 0.05-0.2 s long, up to 0.04 N of either sign, from 2 to 16 s |
 | motor | one factor for the motor constant K_t = K_b, one for R_a, each uniform within +-10 % of Table I |
 | plant | the paper's model (7) in 80 % of the episodes, this project's power-consistent model in 20 % |
-| rig | the rig model (ADC, encoder, velocity filters, PWM) in every episode; its 0.5 mm position noise in half of them; 0-3 samples of delay, uniform |
+| rig | the rig model (ADC, encoder, filters, PWM) always; 0.5 mm noise in half; 0-3 samples of delay |
 
 The evaluation suites (:mod:`ballbeam_gym.lab.suites`, ``validation``/``test``/``stress``) are
 built from the same draws and move one or more features outside these ranges by a documented
-margin; :data:`BOX` holds the ranges they are measured against.
+margin; :data:`BOX` holds the ranges they are measured against. The profiles are
+:func:`~ballbeam_gym.scenarios.random_reference`'s, the pulses
+:class:`~ballbeam_gym.disturbances.RandomPulse`'s.
 """
 
 from __future__ import annotations
