@@ -55,7 +55,9 @@ SOLVERS = ("fatrop", "ipopt", "sqpmethod")
 #: What a solve starts from (see the class docstring, **Measurement**).
 MEASUREMENTS = ("mean", "last")
 #: The prediction models.
-_MODELS = ("nominal", "simplified")
+_MODELS = ("nominal", "simplified", "consistent")
+#: How the setpoint over the horizon is formed (see the class docstring, **Reference**).
+REFERENCES = ("auto", "preview", "extrapolate", "constant")
 _NX = 4
 
 # The sizes of the optimal control problem (docs/limits.md). CasADi expands the prediction model
@@ -185,6 +187,14 @@ class NMPC(Controller):
     it balances cases 1-4). The row's ``fallbacks`` count goes up by one, ``status`` says why
     (:data:`STATUS`), and the next solve starts cold. No NaN leaves the controller.
 
+    **Reference.** Each node k of the horizon (time ``t + k T_s``) has its own setpoint r_k, the
+    state it stands for ``[r_k, ṙ_k, -r̈_k / (A g), 0]`` (on the reference, at its rate, at the
+    angle that accelerates the ball as the reference does) and voltage ``u_eq(r_k) - d̂``. On
+    the benchmark's ``preview`` track the observation carries the next values of y_d and the NMPC
+    optimises against them (:meth:`reference_nodes`); on the ``causal`` track it has y_d and its
+    exact ẏ_d and extrapolates ``y_d + ẏ_d k T_s``; a ``BallBeam-v0`` observation (y_d alone)
+    keeps y_d constant over the horizon. For a constant setpoint the three are the same problem.
+
     **Hold.** The voltage is computed every ``control_period`` and held over the env's
     ``control_period / dt`` steps in between (zero-order hold, as the shipped agents do).
 
@@ -221,8 +231,14 @@ class NMPC(Controller):
             samples since the last solve, x3 the last sample; see **Measurement**) or
             ``"last"`` (the last sample of every state).
         rk4_substeps: RK4 steps per control period in the prediction model.
-        model: the prediction model, ``"nominal"`` (7) or ``"simplified"`` (8).
+        model: the prediction model, ``"nominal"`` (7), ``"simplified"`` (8) or
+            ``"consistent"`` (this project's power-consistent plant).
         design_target: the setpoint (m) where the terminal cost is computed.
+        reference: how the setpoint over the horizon is formed (**Reference**): ``"auto"``
+            (the observation's preview if it has one, else the extrapolation of y_d and ẏ_d if it
+            carries them, else a constant y_d), ``"preview"``, ``"extrapolate"`` or
+            ``"constant"``.
+        preview_dt: the spacing of the observation's preview (s), the env's ``preview_dt``.
         solver: ``"fatrop"``, ``"ipopt"`` or ``"sqpmethod"`` (with qrqp).
         max_iter: the solver's iteration limit, in ``[1, MAX_SOLVER_ITERATIONS]``; beyond it the
             fallback acts.
@@ -281,8 +297,16 @@ class NMPC(Controller):
         solver: str = "fatrop",
         max_iter: int = 50,
         solver_options: dict[str, Any] | None = None,
+        reference: str = "auto",
+        preview_dt: float = 0.02,
     ) -> None:
         super().__init__(params, dt)
+        if not isinstance(reference, str) or reference not in REFERENCES:
+            raise ValueError(
+                f"unknown reference {describe(reference)}; valid are {list(REFERENCES)}"
+            )
+        self.reference = reference
+        self.preview_dt = check_dt(preview_dt, "preview_dt")
         p = self.params
         self.control_period = check_dt(control_period)
         ratio = self.control_period / self.dt
@@ -389,11 +413,12 @@ class NMPC(Controller):
         #: P, the terminal weight: the discrete Riccati solution at the design target.
         self.P = solve_discrete_are(a_d, b_d, q_m, r_m)
 
-        # Decision variables stage by stage, [x_k, u_k, s_k], as fatrop needs them.
-        par = ca.SX.sym("p", _NX + 2)  # x(t), y_d, d̂
-        x0, y_d, d_hat = par[:_NX], par[_NX], par[_NX + 1]
-        x_s = ca.vertcat(y_d, 0.0, 0.0, 0.0)
-        u_s = equilibrium_voltage(y_d, 0.0, c) - d_hat
+        # Decision variables stage by stage, [x_k, u_k, s_k], as fatrop needs them. The
+        # parameters: x(t), d̂, and the reference at every node: r_k, its rate and acceleration.
+        par = ca.SX.sym("p", _NX + 1 + 3 * (n + 1))
+        x0, d_hat = par[:_NX], par[_NX]
+        refs = par[_NX + 1 :]
+        r_k, rdot_k, rddot_k = refs[: n + 1], refs[n + 1 : 2 * (n + 1)], refs[2 * (n + 1) :]
         rho1, rho2 = self.slack_weights
         x1_lo, x1_hi = self.x1_margin, p.l - self.x1_margin
         x3_soft = p.x3_stop - self.x3_margin
@@ -434,8 +459,12 @@ class NMPC(Controller):
                 offset += 2
                 width += 2
             nu.append(width)
+            # The state that follows the reference: on it, at its rate, at the angle that
+            # accelerates the ball as the reference does (as LQR's feedforward).
+            x_s = ca.vertcat(r_k[k], rdot_k[k], -rddot_k[k] / (c.A * c.g), 0.0)
             e = xk - x_s
             if k < n:
+                u_s = equilibrium_voltage(r_k[k], 0.0, c) - d_hat
                 cost += ca.bilin(q_m, e, e) + self.r * (uk_list[k] - u_s) ** 2
                 g.append(xk_list[k + 1] - self.phi(xk, uk_list[k] + d_hat))
                 lbg += [0.0] * _NX
@@ -587,16 +616,50 @@ class NMPC(Controller):
             return d_hat
         return min(max(d_hat + step, -self.d_max), self.d_max)
 
+    def reference_nodes(self, observation: list[float]) -> np.ndarray:
+        """The setpoint at the horizon's nodes ``t + k T_s``, k = 0..N: ``(3, N + 1)`` rows r, ṙ, r̈.
+
+        From the observation (see **Reference**): its preview (``BallBeam-v1`` with
+        ``preview_steps``, spaced ``preview_dt``), linearly interpolated onto the nodes and held
+        beyond its end; or, causal, ``y_d + ẏ_d k T_s`` (clipped to the beam); or a constant
+        ``y_d`` for a ``BallBeam-v0`` observation. Rates and accelerations of a preview are its
+        differences on the node grid (the first node's are the observation's own).
+        """
+        n, ts = self.horizon, self.control_period
+        y_d = observation[4]
+        has_rates = len(observation) >= 7
+        preview = observation[7:]
+        mode = self.reference
+        if mode == "auto":
+            mode = "preview" if preview else ("extrapolate" if has_rates else "constant")
+        times = ts * np.arange(n + 1)
+        out = np.zeros((3, n + 1))
+        if mode == "preview" and preview:
+            grid = self.preview_dt * np.arange(len(preview) + 1)
+            out[0] = np.interp(times, grid, [y_d, *preview])
+            out[1, 1:-1] = (out[0, 2:] - out[0, :-2]) / (2.0 * ts)
+            out[1, -1] = (out[0, -1] - out[0, -2]) / ts
+            out[2, 1:-1] = (out[0, 2:] - 2.0 * out[0, 1:-1] + out[0, :-2]) / ts**2
+        elif mode in ("preview", "extrapolate") and has_rates:
+            margin = self.x1_margin
+            out[0] = np.clip(y_d + observation[5] * times, margin, self.params.l - margin)
+            out[1] = np.where(out[0] == y_d + observation[5] * times, observation[5], 0.0)
+        else:
+            out[0] = y_d
+        if has_rates:
+            out[1, 0], out[2, 0] = observation[5], observation[6]
+        return out
+
     def _solve(
-        self, x: list[float], y_d: float, d_hat: float, row: list[float]
+        self, x: list[float], refs: np.ndarray, d_hat: float, row: list[float]
     ) -> tuple[int, float, np.ndarray | None]:
         """One NLP solve: ``(status, iterations, the solution or None if it failed)``."""
         x0 = np.asarray(x)
-        guess = self._guess(x0, y_d, d_hat, row)
+        guess = self._guess(x0, float(refs[0, 0]), d_hat, row)
         start = time.perf_counter()
         try:
             sol = self._nlpsol(
-                x0=guess, p=np.r_[x0, y_d, d_hat], lbx=self._lbw, ubx=self._ubw,
+                x0=guess, p=np.r_[x0, d_hat, refs.ravel()], lbx=self._lbw, ubx=self._ubw,
                 lbg=self._lbg, ubg=self._ubg,
             )  # fmt: skip
             stats = self._nlpsol.stats()
@@ -616,7 +679,17 @@ class NMPC(Controller):
     def _law(
         self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, yd_dot: Any, yd_ddot: Any, *state: Any
     ) -> tuple[Any, ...]:
+        """One env step of one row (a v1 observation without preview); see :meth:`_row`."""
+        return self._row([x1, x2, x3, x4, y_d, yd_dot, yd_ddot], list(state))
+
+    def _act_one(self, obs: list[float], row: list[float]) -> tuple[float, list[float]]:
+        """One observation: :meth:`_row`, which reads the whole observation (its preview too)."""
+        out = self._row(obs, row)
+        return float(out[0]), [float(v) for v in out[1:]]
+
+    def _row(self, obs: list[float], state: list[float]) -> tuple[Any, ...]:
         """One env step of one row, on floats: hold, or estimate, solve and hold anew."""
+        x1, x2, x3, x4, y_d = obs[:5]
         row = list(state)
         f = self.state_fields
         w0 = self._window
@@ -637,7 +710,7 @@ class NMPC(Controller):
         d_hat = row[f.index("d_hat")]
         if initialised > 0.5:
             d_hat = self._estimate(x, d_hat, row)
-        status, iterations, w = self._solve(x, y_d, d_hat, row)
+        status, iterations, w = self._solve(x, self.reference_nodes(obs), d_hat, row)
         if w is None:
             u = self._fallback_voltage(x, y_d, d_hat)
             row[f.index("fallbacks")] += 1.0
@@ -665,16 +738,9 @@ class NMPC(Controller):
         u = u_eq - (k1 * (x[0] - y_d) + k2 * x[1] + k3 * x[2] + k4 * x[3]) - d_hat
         return min(max(u, -self.u_max), self.u_max) if math.isfinite(u) else 0.0
 
-    def _derivatives(self, obs: Any, row: Any) -> tuple[Any, Any]:
-        """ẏ_d, ÿ_d of a v1 observation; 0 for a v0 one (the setpoint is then taken as constant)."""
-        return (obs[5], obs[6]) if len(obs) >= 7 else (0.0, 0.0)
-
     def _act(self, obs: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A batch: the rows are solved one after the other."""
-        out = [
-            self._law(*o[:5], *self._derivatives(o, r), *r)
-            for o, r in zip(obs.tolist(), rows.tolist(), strict=True)
-        ]
+        out = [self._row(o, r) for o, r in zip(obs.tolist(), rows.tolist(), strict=True)]
         return np.array([o[0] for o in out]), np.array([o[1:] for o in out], dtype=np.float64)
 
     def solution(self, state: np.ndarray, row: int = 0) -> tuple[np.ndarray, np.ndarray]:
