@@ -121,7 +121,7 @@ class DecisionVecEnv(VecEnv):
         super().__init__(venv.num_envs, observation_space, action_space)
         n = venv.num_envs
         self._rows = interface.initial_state(n)
-        self._obs = np.zeros((n, 5), dtype=np.float32)
+        self._obs = np.zeros((n, venv.observation_space.shape[0]), dtype=np.float32)
         self._x = np.zeros((n, interface.input_size), dtype=np.float32)
         self._actions: np.ndarray | None = None
 
@@ -170,7 +170,7 @@ class DecisionVecEnv(VecEnv):
                 truncated = bool(info.get("TimeLimit.truncated", False))
                 # the termination penalty in full, as on the 20 ms env; a time limit's step as any
                 total[i] += rewards[i] / hold if truncated else rewards[i]
-                final = np.asarray(info["terminal_observation"], dtype=np.float32).reshape(1, 5)
+                final = np.asarray(info["terminal_observation"], dtype=np.float32).reshape(1, -1)
                 last_row = face.observe(final, rows[i : i + 1])
                 infos[i] = {
                     "terminal_observation": face.decision_input(final, last_row)[0],

@@ -87,6 +87,13 @@ _OBS_NAMES = ("e", "x2", "x3", "x4", "yd")
 #: The longest history (decisions) a spec may declare: it sizes the state rows and the network's
 #: input, so a file cannot ask for gigabytes. (The decision period is bounded by ``check_dt``.)
 MAX_HISTORY = 100
+#: The scales of the reference's features (``BallBeam-v1``'s observation): ẏ_d / 0.1 m/s,
+#: ÿ_d / 0.1 m/s², a preview value's lead over y_d / 0.1 m.
+RATE_SCALE_M_S = 0.1
+ACCEL_SCALE_M_S2 = 0.1
+PREVIEW_SCALE_M = 0.1
+#: The most preview values a spec may read.
+MAX_PREVIEW = 500
 #: The error integral's scale in the input and its clip (m s): 1 cm held for 1 s is 1.
 INTEGRAL_SCALE_M_S = 0.01
 INTEGRAL_LIMIT_M_S = 0.05
@@ -172,6 +179,12 @@ class AgentSpec:
             :mod:`ballbeam_gym.lab.registry` whose policy keeps its state in rows, e.g. ``"tsfadsc"``).
         residual_base_kwargs: its constructor arguments (its design; default its own).
         residual_bound_v: the correction's bound (V), > 0 for a residual.
+        reference_rates: whether the input holds the setpoint's exact ẏ_d and ÿ_d (over
+            :data:`RATE_SCALE_M_S`, :data:`ACCEL_SCALE_M_S2`) from a ``BallBeam-v1`` observation.
+        preview: how many of the observation's preview values of y_d the input holds, each as its
+            lead over y_d now (over :data:`PREVIEW_SCALE_M`): values ``preview_stride``,
+            ``2 preview_stride``, ... of the preview (the ``preview`` track).
+        preview_stride: every how many preview values one is read.
     """
 
     agent_dt: float = 0.02
@@ -186,6 +199,9 @@ class AgentSpec:
     residual_base: str | None = None
     residual_base_kwargs: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     residual_bound_v: float = 0.0
+    reference_rates: bool = False
+    preview: int = 0
+    preview_stride: int = 1
 
     def __post_init__(self) -> None:
         # A frozen dataclass: the parsed numbers replace what was given (np.float32 -> float).
@@ -209,6 +225,14 @@ class AgentSpec:
         )
         put("max_step_v", real(self.max_step_v, "max_step_v", low=0.0, low_open=True, unit="V"))
         put("residual_bound_v", real(self.residual_bound_v, "residual_bound_v", low=0.0, unit="V"))
+        put("reference_rates", flag(self.reference_rates, "reference_rates"))
+        put("preview", integer(self.preview, "preview", low=0, high=MAX_PREVIEW, unit="values"))
+        put(
+            "preview_stride",
+            integer(self.preview_stride, "preview_stride", low=1, high=MAX_PREVIEW, unit="values"),
+        )
+        if self.preview and not self.reference_rates:
+            raise ValueError("preview needs reference_rates=True (both come from BallBeam-v1)")
         if self.residual_base is None:
             if self.residual_bound_v != 0.0 or self.residual_base_kwargs:
                 raise ValueError("residual_bound_v and residual_base_kwargs need a residual_base")
@@ -242,6 +266,12 @@ class AgentSpec:
             names += [f"last_{k}" for k in _OBS_NAMES]
         window = "last" if self.observation == "last" else "mean"
         names += [f"{window}_{k}[-{j}]" for j in range(1, self.history + 1) for k in _OBS_NAMES]
+        if self.reference_rates:
+            names += [f"yd_dot/{RATE_SCALE_M_S:g}", f"yd_ddot/{ACCEL_SCALE_M_S2:g}"]
+        names += [
+            f"(preview[{j * self.preview_stride - 1}]-yd)/{PREVIEW_SCALE_M:g}"
+            for j in range(1, self.preview + 1)
+        ]
         if self.error_integral:
             names.append("int_e/0.01")
         if self.previous_output:
@@ -249,6 +279,13 @@ class AgentSpec:
         if self.residual_base is not None:
             names.append("u_base/u_max")
         return names
+
+    @property
+    def observation_width(self) -> int:
+        """The smallest observation it reads: 5 (``BallBeam-v0``), or v1's 7 plus the preview."""
+        if not self.reference_rates:
+            return 5
+        return 7 + self.preview * self.preview_stride
 
     def as_dict(self) -> dict[str, Any]:
         """Plain data for the JSON file (the fixed feature scaling included, for the reader)."""
@@ -369,7 +406,7 @@ class AgentInterface:
         """Take one measurement into the rows: the window and, for a residual, the base's step.
 
         Args:
-            obs: ``(n, 5)`` observations.
+            obs: ``(n, w)`` observations: ``BallBeam-v0``'s (w = 5) or v1's.
             rows: ``(n, k)`` state.
 
         Returns:
@@ -378,7 +415,7 @@ class AgentInterface:
         rows = np.array(rows, dtype=np.float64)
         obs = np.asarray(obs, dtype=np.float64)
         rows[:, 3] += 1.0
-        rows[:, self._window] += obs
+        rows[:, self._window] += obs[:, :5]
         if self.base is not None:
             u, base_rows = self.base.predict(obs, state=rows[:, self._base], deterministic=True)
             rows[:, self._u_base] = u[:, 0]
@@ -389,15 +426,25 @@ class AgentInterface:
         """The network's input at a decision, after :meth:`observe` of ``obs``.
 
         Args:
-            obs: ``(n, 5)`` the measurement just observed.
+            obs: ``(n, w)`` the measurement just observed, at least
+                :attr:`AgentSpec.observation_width` wide.
             rows: ``(n, k)`` state.
 
         Returns:
             ``(n, input_size)`` float32, :attr:`AgentSpec.input_names`.
+
+        Raises:
+            ValueError: for an observation narrower than the spec reads.
         """
         spec = self.spec
         n = len(rows)
-        last = features(np.asarray(obs, dtype=np.float64))
+        obs = np.asarray(obs, dtype=np.float64)
+        if obs.shape[1] < spec.observation_width:
+            raise ValueError(
+                f"this agent reads {spec.observation_width} observation values (BallBeam-v1's "
+                f"with {spec.preview * spec.preview_stride} preview values); got {obs.shape[1]}"
+            )
+        last = features(obs[:, :5])
         mean = features(rows[:, self._window] / np.maximum(rows[:, 3:4], 1.0))
         parts = []
         if spec.observation in ("mean", "both"):
@@ -411,6 +458,13 @@ class AgentInterface:
             if fresh.any():
                 hist[fresh] = np.tile(now[fresh], (1, spec.history))
             parts.append(hist)
+        if spec.reference_rates:
+            rates = obs[:, 5:7] / np.array([RATE_SCALE_M_S, ACCEL_SCALE_M_S2])
+            parts.append(rates.astype(np.float32))
+        if spec.preview:
+            stride = spec.preview_stride
+            lead = obs[:, 7 + stride - 1 : 7 + stride * spec.preview : stride] - obs[:, 4:5]
+            parts.append((lead / PREVIEW_SCALE_M).astype(np.float32))
         if self._int_e is not None:
             parts.append((self._integral(rows) / INTEGRAL_SCALE_M_S)[:, None].astype(np.float32))
         if spec.previous_output:

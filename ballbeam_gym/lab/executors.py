@@ -26,6 +26,11 @@ OpenMP's) can leave a child waiting for a lock that no thread will release. Each
 * runs its compiled kernels, BLAS and torch on :data:`WORKER_THREADS` thread (workers that each
   spread a kernel over every core oversubscribe the machine).
 
+As with every ``forkserver`` or ``spawn`` pool (Python's default on macOS and Windows, and on
+Linux from Python 3.14), a worker imports the script that started it: a script of yours that
+runs a :class:`ProcessExecutor` (the scripts' default) must keep its work under
+``if __name__ == "__main__":``.
+
 A task that raises stops the map at once: the pool's workers are stopped and the task's own
 exception is raised in the main process (``KeyboardInterrupt`` likewise).
 """

@@ -182,12 +182,20 @@ class Suite:
     """A named, versioned list of episodes.
 
     Attributes:
-        name: ``"paper"``, ``"holdout"``, ``"tracking"``.
-        version: changes whenever the episodes change.
+        name: ``"paper"``, ``"validation"``, ``"test"``, ...
+        version: changes whenever the episodes or the track change.
         description: one line.
         success: ``"band"`` (within 3.6 mm over the last second) or ``"tracking"`` (never on a
             stop); always with the ball on the beam throughout.
         episodes: the episodes.
+        track: the information track, ``"causal"`` (the v1 observation: y_d and its exact
+            derivatives) or ``"preview"`` (and the next ``preview_steps`` values of y_d); the
+            scorecard ranks within a track.
+        preview_steps: the preview's length on the ``preview`` track.
+        preview_dt: its spacing (s).
+        split: ``"validation"`` (where designs are chosen), ``"test"`` (never used for a
+            choice), ``"stress"``, or ``""`` (a study's suite: the paper's cases, tracking, the
+            holdout v1 that design choices were made on).
     """
 
     name: str
@@ -195,6 +203,21 @@ class Suite:
     description: str
     success: str
     episodes: tuple[Episode, ...] = field(default_factory=tuple)
+    track: str = "causal"
+    preview_steps: int = 0
+    preview_dt: float = 0.02
+    split: str = ""
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env arguments of its episodes' observation: ``BallBeam-v1``'s, with the track's preview.
+
+        On the ``preview`` track: ``preview_steps`` values of y_d, ``preview_dt`` apart.
+        """
+        kwargs: dict[str, Any] = {"observation": "v1"}
+        if self.track == "preview":
+            kwargs.update(preview_steps=self.preview_steps, preview_dt=self.preview_dt)
+        return kwargs
 
     def fingerprint(self) -> str:
         """SHA-256 of the episodes' canonical JSON."""
@@ -336,12 +359,208 @@ def _tracking() -> Suite:
     )  # fmt: skip
 
 
-SUITES = {"paper": _paper, "holdout": _holdout, "tracking": _tracking}
+#: The categories of the v2 suites and how each moves its episodes outside the training and
+#: tuning distribution (:data:`~ballbeam_gym.lab.distribution.BOX`): ``(feature, ranges)``, the
+#: ranges drawn from (either, with equal probability). :data:`MARGINS` says by how much.
+CATEGORIES: dict[str, tuple[str, tuple[tuple[float, float], ...]]] = {
+    "in-distribution": ("", ()),
+    "end": ("x1", ((0.005, 0.025), (0.375, 0.395))),
+    "rolling": ("x2", ((-0.3, -0.2), (0.2, 0.3))),
+    "light": ("ball_mass", ((0.010, 0.014),)),
+    "heavy": ("ball_mass", ((0.036, 0.045),)),
+    "radius": ("ball_radius", ((0.0060, 0.0075), (0.0105, 0.0120))),
+    "setpoint": ("target", ((0.05, 0.08), (0.32, 0.35))),
+    "motor": ("motor", ((0.75, 0.85), (1.15, 1.25))),
+    "delay": ("delay_steps", ((5.0, 8.0),)),
+    "pulse": ("pulse_magnitude", ((0.06, 0.10),)),
+}
+#: The stress suite's harder ranges (three categories per episode, see :func:`_stress`).
+STRESS_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
+    "end": ((0.003, 0.015), (0.385, 0.397)),
+    "rolling": ((-0.4, -0.3), (0.3, 0.4)),
+    "light": ((0.008, 0.011),),
+    "heavy": ((0.045, 0.055),),
+    "radius": ((0.0055, 0.0065), (0.0115, 0.0125)),
+    "setpoint": ((0.04, 0.06), (0.34, 0.36)),
+    "motor": ((0.65, 0.75), (1.25, 1.35)),
+    "delay": ((8.0, 12.0),),
+    "pulse": ((0.10, 0.16),),
+}
+
+
+def _margin(feature: str, ranges: tuple[tuple[float, float], ...]) -> tuple[float, float]:
+    """A category's least distance to the distribution's range, absolute and relative to its width."""
+    from .distribution import BOX
+
+    if not feature:
+        return 0.0, 0.0
+    if feature == "motor":  # both factors, K_t = K_b and R_a, drawn in these ranges
+        feature = "motor_constant"
+    lo, hi = BOX[feature]
+    distance = min((a - hi) if a >= hi else (lo - b) if b <= lo else 0.0 for a, b in ranges)
+    return float(distance), float(distance / (hi - lo))
+
+
+def margins() -> dict[str, tuple[float, float]]:
+    """Every v2 category's margin outside the distribution: ``(absolute, relative to the box)``."""
+    return {name: _margin(*CATEGORIES[name]) for name in CATEGORIES}
+
+
+def _pick(rng: np.random.Generator, ranges: tuple[tuple[float, float], ...]) -> float:
+    lo, hi = ranges[int(rng.integers(len(ranges)))] if len(ranges) > 1 else ranges[0]
+    return float(lo + (hi - lo) * rng.random())
+
+
+def _outside(
+    e: Episode, feature: str, ranges: tuple[tuple[float, float], ...], rng: np.random.Generator
+) -> Episode:
+    """``e`` with one feature drawn in ``ranges``, outside the distribution."""
+    import dataclasses
+
+    from ..params import BallBeamParams
+
+    if feature == "x1" or feature == "x2":
+        x0 = list(e.x0 or (0.2, 0.0, 0.0, 0.0))
+        x0[0 if feature == "x1" else 1] = _r(_pick(rng, ranges))
+        return dataclasses.replace(e, x0=tuple(x0))
+    if feature == "ball_mass":
+        return dataclasses.replace(e, ball={**e.ball, "mass": _r(_pick(rng, ranges))})
+    if feature == "ball_radius":
+        return dataclasses.replace(e, ball={**e.ball, "radius": _r(_pick(rng, ranges), 7)})
+    if feature == "target":
+        return dataclasses.replace(e, target=_r(_pick(rng, ranges)))
+    if feature == "motor":
+        table = BallBeamParams()
+        k, r = _pick(rng, ranges), _pick(rng, ranges)
+        params = {"K_t": _r(table.K_t * k), "K_b": _r(table.K_b * k), "R_a": _r(table.R_a * r)}
+        return dataclasses.replace(e, params=params)
+    if feature == "delay_steps":
+        return dataclasses.replace(e, rig={"noise": True, "delay_steps": round(_pick(rng, ranges))})
+    if feature == "pulse_magnitude":
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        disturbance = {
+            "kind": "pulse", "start": _r(3.0 + 12.0 * float(rng.random()), 3),
+            "duration": _r(0.05 + 0.1 * float(rng.random()), 3),
+            "magnitude": _r(sign * _pick(rng, ranges)),
+        }  # fmt: skip
+        return dataclasses.replace(e, disturbance=disturbance)
+    raise AssertionError(feature)
+
+
+def _base_draws(n: int, seed: int) -> list[Episode]:
+    """``n`` draws of the training and tuning distribution, with a constant setpoint each."""
+    from .distribution import ENV_KWARGS, draw_episodes
+
+    constant = {**ENV_KWARGS, "reference_mix": None}
+    return draw_episodes(n, seed=seed, env_kwargs=constant, tags=())
+
+
+def _v2(
+    name: str, version: str, seed: int, per_category: int, split: str, description: str
+) -> Suite:
+    """``validation`` or ``test``: per category, draws of the distribution with one feature outside."""
+    import dataclasses
+
+    names = list(CATEGORIES)
+    base = _base_draws(per_category * len(names), seed)
+    rng = np.random.default_rng(seed)
+    episodes = []
+    for i, e in enumerate(base):
+        category = names[i % len(names)]
+        feature, ranges = CATEGORIES[category]
+        if feature:
+            e = _outside(e, feature, ranges, rng)
+        tags = [category] + [t for t in _features(e) if t != category]
+        episodes.append(dataclasses.replace(e, index=i, tags=tuple(tags)))
+    return Suite(name, version, description, "band", tuple(episodes), split=split)
+
+
+def _features(e: Episode) -> list[str]:
+    """Labels of what an episode has besides its category: the consistent plant, noise, a pulse."""
+    out = []
+    if e.model == "consistent":
+        out.append("consistent")
+    if e.rig and e.rig.get("noise"):
+        out.append("noise")
+    if e.disturbance is not None:
+        out.append("pulse")
+    return out
+
+
+def _validation() -> Suite:
+    return _v2(
+        "validation", "1", 40000, 12, "validation",
+        "120 episodes, 12 per category: where every design choice, tuning and model selection "
+        "is made",
+    )  # fmt: skip
+
+
+def _test() -> Suite:
+    return _v2(
+        "test", "2", 50000, 24, "test",
+        "240 episodes, 24 per category, new seeds: never used for any choice",
+    )  # fmt: skip
+
+
+def _stress() -> Suite:
+    """120 episodes, each outside the distribution in three categories at once, further out."""
+    import dataclasses
+
+    names = [c for c in CATEGORIES if c != "in-distribution"]
+    base = _base_draws(120, 60000)
+    rng = np.random.default_rng(60000)
+    episodes = []
+    for i, e in enumerate(base):
+        chosen = sorted(rng.choice(len(names), size=3, replace=False).tolist())
+        picked = [names[j] for j in chosen]
+        if "light" in picked and "heavy" in picked:
+            picked.remove("heavy")
+        for category in picked:
+            e = _outside(e, CATEGORIES[category][0], STRESS_RANGES[category], rng)
+        tags = ["+".join(picked), *picked, *_features(e)]
+        episodes.append(dataclasses.replace(e, index=i, tags=tuple(dict.fromkeys(tags))))
+    return Suite(
+        "stress", "1", "120 episodes, each outside the distribution in three categories at once, "
+        "further than the test suite's", "band", tuple(episodes), split="stress",
+    )  # fmt: skip
+
+
+#: The preview track of the tracking suite: 50 future values of y_d, 20 ms apart (1 s).
+TRACKING_PREVIEW = (50, 0.02)
+
+
+def _tracking_preview() -> Suite:
+    import dataclasses
+
+    suite = _tracking()
+    return dataclasses.replace(
+        suite, version="2", track="preview", preview_steps=TRACKING_PREVIEW[0],
+        preview_dt=TRACKING_PREVIEW[1],
+        description=f"{suite.description}; the preview track: the next 1 s of y_d observed",
+    )  # fmt: skip
+
+
+def _tracking_causal() -> Suite:
+    import dataclasses
+
+    suite = _tracking()
+    return dataclasses.replace(
+        suite, name="tracking-causal",
+        description=f"{suite.description}; the causal track: y_d and its exact derivatives",
+    )  # fmt: skip
+
+
+SUITES = {
+    "paper": _paper, "validation": _validation, "test": _test, "stress": _stress,
+    "tracking": _tracking_preview, "tracking-causal": _tracking_causal, "holdout": _holdout,
+}  # fmt: skip
+
 #: ``{name: (version, fingerprint)}`` of the published version of each suite.
 FINGERPRINTS: dict[str, tuple[str, str]] = {
     "paper": ("1", "a8169daf6ae96a748362cf9f34e7e5a9dbb26802fb167d50062039b74e11f84a"),
     "holdout": ("1", "7c3b6322849c912f00b9f0e8d8ccf1ca9d59ee711e88688326f3b7d1efeedc49"),
-    "tracking": ("1", "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7"),
+    "tracking": ("2", "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7"),
+    "tracking-causal": ("1", "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7"),
 }
 
 
