@@ -103,7 +103,7 @@ def high_frequency_fraction(
 
 #: The columns of :func:`metrics`, in the order of ``metrics.csv``.
 METRIC_COLUMNS = (
-    "success", "terminated", "settling_time_s", "overshoot_m", "steady_state_error_m",
+    "success", "terminated", "duration_s", "settling_time_s", "overshoot_m", "steady_state_error_m",
     "final_error_m",
     "rms_error_m", "iae", "ise", "max_abs_voltage_v", "control_energy", "voltage_tv_per_s",
     "voltage_hf_fraction", "max_abs_beam_angle_rad", "beam_rate_rms", "time_on_stop_s",
@@ -126,7 +126,9 @@ def metrics(
     * ``success``: the ball stayed on the beam for the whole episode and, by ``success_rule``
       (:data:`SUCCESS_RULES`), stays within ``+-band`` over the episode's last second, or (when
       tracking a reference) never rests on a stop. ``terminated``: the ball left the beam (or the
-      state turned non-finite).
+      state turned non-finite). ``duration_s``: the trajectory's last time (s): the episode's
+      length, or the time the ball left the beam (what :func:`~ballbeam_gym.lab.cost.episode_cost`
+      charges a lost ball from).
     * ``settling_time_s``: 2 % settling time, the time from which ``|x1 - y_d| <= band`` holds
       until the disturbance starts (or the end); ``band`` defaults to 2 % of the initial error,
       which is :data:`BAND_M` = 3.6 mm for the paper's cases. ``inf`` if never settled.
@@ -191,6 +193,7 @@ def metrics(
     out: dict[str, Any] = {
         "success": bool(success),
         "terminated": bool(traj.terminated),
+        "duration_s": float(time[-1]),
         "settling_time_s": settle,
         "overshoot_m": overshoot,
         "steady_state_error_m": float(np.mean(np.abs(e[steady]))),

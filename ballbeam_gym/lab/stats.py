@@ -8,11 +8,16 @@
   average with 8-240 episodes and rates 0.01-0.99: somewhat conservative), where the normal (Wald)
   interval collapses to zero width at 0 or 1 and undercovers. The tests measure the coverage on
   synthetic Bernoulli data.
-* :func:`mcnemar`: McNemar's exact test on paired successes: of the episodes where the two policies
-  differ, does one win more often than a fair coin would give? (the binomial test on the discordant
-  pairs, two-sided).
-* :func:`wilcoxon_paired`: the Wilcoxon signed-rank test on a paired metric (IAE), over the
-  episodes both policies completed; two-sided, SciPy's ``wilcoxon`` with ``zero_method="zsplit"``.
+* :func:`sign_test`: the exact sign test on paired values: of the episodes where the two differ,
+  is one above the other more often than a fair coin would give? (the binomial test on the pairs
+  that differ, two-sided). :func:`mcnemar`, McNemar's exact test on paired successes, is this
+  test on successes (the discordant pairs).
+* :func:`wilcoxon_paired`: the Wilcoxon signed-rank test on a paired metric (the cost J, IAE),
+  over the pairs where both values are finite; two-sided, SciPy's ``wilcoxon`` with
+  ``zero_method="zsplit"``: an episode on which the two did equally well (a zero difference) is
+  ranked and its rank split between the two sides, so it counts as evidence of no difference.
+  (``"wilcox"``, SciPy's default, drops it, and calls two policies that are identical on 95 % of
+  the episodes different from the other 5 %.)
 * :func:`holm`: Holm's step-down adjustment of several p-values, so that a table of comparisons
   keeps its family-wise error rate at the level.
 """
@@ -25,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["holm", "mcnemar", "success_interval", "wilcoxon_paired"]
+__all__ = ["holm", "mcnemar", "sign_test", "success_interval", "wilcoxon_paired"]
 
 
 def success_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -52,6 +57,39 @@ def success_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[
     return float(ci.low), float(ci.high)
 
 
+def sign_test(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
+    """The exact sign test on paired values (SciPy's two-sided ``binomtest`` on the pairs that differ).
+
+    Of the pairs that differ, is a above b more often than a fair coin would give? On successes
+    (0 or 1) it is McNemar's exact test (:func:`mcnemar`); on success fractions (the
+    share of a family's seeds that succeeded on each episode) it compares the expected successes.
+
+    Args:
+        a: the first policy's value per episode.
+        b: the second's, on the same episodes in the same order.
+
+    Returns:
+        ``{"a_greater": pairs with a > b, "b_greater": with b > a, "equal": the others, "p":
+        two-sided p-value}`` (p = 1 when no pair differs).
+
+    Raises:
+        ValueError: for sequences of different shapes.
+    """
+    from scipy.stats import binomtest
+
+    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if x.shape != y.shape:
+        raise ValueError(f"paired values need the same episodes, got {x.shape} and {y.shape}")
+    above, below = int(np.sum(x > y)), int(np.sum(x < y))
+    p = 1.0 if above + below == 0 else float(binomtest(above, above + below, 0.5).pvalue)
+    return {
+        "a_greater": above,
+        "b_greater": below,
+        "equal": x.size - above - below,
+        "p": min(p, 1.0),
+    }
+
+
 def mcnemar(a: Sequence[bool], b: Sequence[bool]) -> dict[str, Any]:
     """McNemar's exact test on paired successes of two policies on the same episodes.
 
@@ -66,15 +104,11 @@ def mcnemar(a: Sequence[bool], b: Sequence[bool]) -> dict[str, Any]:
     Raises:
         ValueError: for sequences of different lengths.
     """
-    from scipy.stats import binomtest
-
     x, y = np.asarray(a, dtype=bool), np.asarray(b, dtype=bool)
     if x.shape != y.shape:
         raise ValueError(f"paired successes need the same episodes, got {x.shape} and {y.shape}")
-    a_only, b_only = int(np.sum(x & ~y)), int(np.sum(~x & y))
-    discordant = a_only + b_only
-    p = 1.0 if discordant == 0 else float(binomtest(a_only, discordant, 0.5).pvalue)
-    return {"a_only": a_only, "b_only": b_only, "p": min(p, 1.0)}
+    test = sign_test(x, y)
+    return {"a_only": test["a_greater"], "b_only": test["b_greater"], "p": test["p"]}
 
 
 def wilcoxon_paired(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
@@ -85,8 +119,11 @@ def wilcoxon_paired(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
         b: the same for the second.
 
     Returns:
-        ``{"n": pairs used, "median_difference": median of a - b, "p": two-sided p-value}``; p is
-        1 with fewer than 2 pairs or when every difference is zero.
+        ``{"n": pairs used, "median_difference": median of a - b, "statistic": SciPy's statistic
+        (the smaller of the rank sums of the positive and the negative differences, zero
+        differences' ranks split between them), "p": two-sided p-value}``; with fewer than 2
+        pairs or when every difference is zero the test does not run: p is 1 and the statistic
+        None.
     """
     from scipy.stats import wilcoxon
 
@@ -98,9 +135,14 @@ def wilcoxon_paired(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
     n = len(d)
     median = float(np.median(d)) if n else math.nan
     if n < 2 or not np.any(d != 0.0):
-        return {"n": n, "median_difference": median, "p": 1.0}
-    p = float(wilcoxon(x[keep], y[keep], zero_method="zsplit").pvalue)
-    return {"n": n, "median_difference": median, "p": p}
+        return {"n": n, "median_difference": median, "statistic": None, "p": 1.0}
+    result = wilcoxon(x[keep], y[keep], zero_method="zsplit")
+    return {
+        "n": n,
+        "median_difference": median,
+        "statistic": float(result.statistic),
+        "p": float(result.pvalue),
+    }
 
 
 def holm(p_values: Sequence[float]) -> list[float]:
