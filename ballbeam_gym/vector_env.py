@@ -135,7 +135,11 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         backend: str = "auto",
         render_mode: str | None = None,
+        observation: str = "v0",
+        preview_steps: int = 0,
+        preview_dt: float = 0.02,
     ) -> None:
+        self._configure_observation(observation, preview_steps, preview_dt)
         n = self.num_envs = integer(
             num_envs, "num_envs", low=1, high=MAX_NUM_ENVS,
             why="MAX_NUM_ENVS: about 3 kB and 0.27 ms per row; see docs/limits.md",
@@ -170,6 +174,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             ball_radius_range=ball_radius_range, x0_low=x0_low, x0_high=x0_high,
             target_range=target_range, model=model, randomize_motor=randomize_motor,
             model_mix=model_mix, reference_mix=reference_mix, horizon_s=self.horizon_s,
+            derivative_bounds=self._derivative_bounds,
         )  # fmt: skip
         rows = _split(settings, n)
         if rows is None:
@@ -181,10 +186,12 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         u_max = self.params.u_max
         self.single_action_space = spaces.Box(-u_max, u_max, shape=(1,), dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, n)
-        low, high = observation_bounds(self.params)
+        layout = (self.observation, self.preview_steps)
+        low, high = observation_bounds(self.params, np.float32, *layout)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, n)
-        self._obs_low, self._obs_high = observation_bounds(self.params, dtype=np.float64)
+        # The kernel clips the five state columns; v1's reference columns are appended after.
+        self._obs_low, self._obs_high = (b[:5] for b in observation_bounds(self.params, np.float64))
 
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(n)]
         self._x = np.zeros((4, n), dtype=np.float64)
@@ -305,7 +312,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             np.zeros(n), np.abs(self._x[2]) >= self.params.x3_stop, np.zeros(n, dtype=np.int64),
             self._clipped(),
         )  # fmt: skip
-        return self._observations(), infos
+        return self._with_reference(self._observations()), infos
 
     def step(
         self, actions: Any
@@ -373,7 +380,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             # As Gymnasium's SyncVectorEnv: the finished rows' last observation and info go to
             # final_obs / final_info, the top level describes the episodes they start.
             final = (
-                obs.copy(),
+                self._with_reference(obs.copy()),
                 self._infos(u.copy(), on_stop.copy(), reason.copy(), clipped.copy(), self._t),
             )
             rows = np.flatnonzero(done)
@@ -392,7 +399,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         if final is not None:
             infos["final_obs"], infos["_final_obs"] = final[0], done.copy()
             infos["final_info"], infos["_final_info"] = final[1], done.copy()
-        return obs, rewards, terminated, truncated, infos
+        return self._with_reference(obs), rewards, terminated, truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One ``(400, 600, 3)`` frame per row in ``"rgb_array"`` mode."""
@@ -516,6 +523,25 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             x[0], x[1], x[2], x[3], self._target[rows], self._obs_low, self._obs_high
         )
         return np.stack(columns, axis=1).astype(np.float32)
+
+    def _with_reference(self, obs: np.ndarray) -> np.ndarray:
+        """The observations with v1's reference columns: ẏ_d, ÿ_d and the preview, row by row.
+
+        The rows whose setpoint is constant get 0, 0 and their y_d; the others their profile's
+        values at the row's time (as the single env, :meth:`BallBeamEnv._reference_columns`).
+        """
+        if self.observation == "v0":
+            return obs
+        n, k = self.num_envs, self.preview_steps
+        extra = np.zeros((n, 2 + k))
+        extra[:, 2:] = self._target[:, None]
+        times = self._tick * DT_INTERNAL
+        for i, reference in self._references.items():
+            t = float(times[i])
+            extra[i, 0], extra[i, 1] = float(reference.rate(t)), float(reference.accel(t))
+            if k:
+                extra[i, 2:] = reference.value(t + self._preview_offsets)
+        return np.concatenate([obs, extra.astype(np.float32)], axis=1)
 
     def _clipped(self, rows: Any = slice(None)) -> np.ndarray:
         """Whether each row's observation is clipped to the space."""
