@@ -21,14 +21,15 @@ A config is one of this project's YAML files ``agents/configs/<name>.yml`` (or a
 
 Training runs :class:`~ballbeam_gym.agents.envs.DecisionVecEnv` over ``SB3VecEnv.make(n_envs,
 rig=..., frame_skip=1, **env_kwargs)``: the agent decides every 20 ms and its output is held over
-the 1 ms plant (under the rig model when the config has one). An ``EvalCallback`` scores the
-deterministic policy every ``eval_freq`` decisions on :data:`VALIDATION_EPISODES` (seeded, under
-the config's rig; not the holdout suite's episodes nor its seeds) and keeps the best model.
+the 1 ms plant (under the rig model when the config has one). A :class:`ValidationCallback`
+exports the actor every ``eval_freq`` decisions, runs it on 30 episodes of the ``validation``
+suite (three of each category) and keeps the model of the lowest mean cost J: model selection on
+the validation split only, never on the test or stress suites.
 
 **Outputs.** ``--out`` (default: a new folder ``runs/<config>-<date>-<time>``; a folder that
 holds an earlier run is refused unless ``--overwrite``, which deletes that run's files first, see
 :mod:`ballbeam_gym.lab.outputs`) gets one folder per seed, ``<seed>/``: the SB3 models
-(``final_model.zip``, ``best_model.zip``), the evaluation log (``evaluations.npz``) and the export
+(``final_model.zip``, ``best_model.zip``), the validation log (``validation.json``) and the export
 ``policy.npz`` / ``policy.json`` of the best model of this very run, with its provenance (command,
 config, seed, decisions, env-seconds of training and evaluation, wall and CPU time). The seeds run
 as tasks on an executor (the local process pool by default, Ray across machines), each seed's
@@ -58,9 +59,6 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ballbeam_gym.disturbances import CASE4_DISTURBANCE
-from ballbeam_gym.params import BallBeamParams
-
 from .families import SHIPPED_DIR
 from .policy import AgentInterface, AgentPolicy, AgentSpec
 
@@ -68,7 +66,8 @@ __all__ = [
     "ALGORITHMS",
     "CONFIG_DIR",
     "MAX_SEEDS",
-    "VALIDATION_EPISODES",
+    "VALIDATION_PER_CATEGORY",
+    "ValidationCallback",
     "load_config",
     "main",
     "make_envs",
@@ -86,10 +85,15 @@ MAX_SEEDS = 100
 _KEYS = (
     "algo", "n_timesteps", "n_envs", "eval_freq", "quality", "agent", "objective", "rig",
     "env_kwargs", "policy_kwargs", "algo_kwargs", "action_noise", "zero_init_output",
+    "distribution", "validation_per_category",
 )  # fmt: skip
+#: The distributions a config may name (``distribution``): the lab's one training distribution.
+DISTRIBUTIONS = ("common",)
+#: Validation episodes per category that select the best model (3 of each of the 10: 30).
+VALIDATION_PER_CATEGORY = 3
 _REQUIRED = ("algo", "n_timesteps", "n_envs", "agent", "quality")
 #: What a seed's folder holds.
-SEED_OUTPUTS = ("final_model.zip", "best_model.zip", "evaluations.npz", "policy.npz", "policy.json")
+SEED_OUTPUTS = ("final_model.zip", "best_model.zip", "validation.json", "policy.npz", "policy.json")
 #: Provenance fields that hold wall-clock values (the only ones two runs of a seed may differ in).
 TIMING_FIELDS = ("train_seconds", "train_cpu_seconds", "load_average_1min", "cpu_count")
 
@@ -102,32 +106,6 @@ def _algorithm(name: str) -> Any:
     import stable_baselines3
 
     return getattr(stable_baselines3, name.upper())
-
-
-def _motor(k_t: float, k_b: float, r_a: float) -> dict[str, float]:
-    table = BallBeamParams()
-    return {"K_t": table.K_t * k_t, "K_b": table.K_b * k_b, "R_a": table.R_a * r_a}
-
-
-#: The episodes that pick the best model (reset options; env i seeded with 7000 + i): the paper's
-#: cases 1, 3 and 4 and five others with other starts, setpoints, balls, the power-consistent plant
-#: and motors off Table I by up to 15 %. None is a holdout episode.
-VALIDATION_EPISODES: list[dict[str, Any]] = [
-    {"x0": [0.38, 0, 0, 0], "ball": "nominal", "target": 0.2, "disturbance": None, "params": None, "model": "nominal"},
-    {"x0": [0.38, 0, 0, 0], "ball": "small", "target": 0.2, "disturbance": None, "params": None, "model": "nominal"},
-    {"x0": [0.38, 0, 0, 0], "ball": "small", "target": 0.2, "disturbance": CASE4_DISTURBANCE, "params": None, "model": "nominal"},
-    {"x0": [0.1, 0, 0.05, 0], "ball": {"mass": 0.024, "radius": 0.0088}, "target": 0.27, "disturbance": None,
-     "params": _motor(1.1, 0.9, 1.12), "model": "nominal"},
-    {"x0": [0.3, 0.05, -0.03, 0], "ball": {"mass": 0.031, "radius": 0.0099}, "target": 0.14, "disturbance": None,
-     "params": None, "model": "consistent"},
-    {"x0": [0.2, 0, 0, 0], "ball": "small", "target": 0.11, "disturbance": None,
-     "params": _motor(0.88, 1.1, 0.9), "model": "nominal"},
-    {"x0": [0.05, 0, -0.02, 0], "ball": "nominal", "target": 0.3, "disturbance": None, "params": None,
-     "model": "consistent"},
-    {"x0": [0.25, -0.05, 0.02, 0], "ball": {"mass": 0.02, "radius": 0.0085}, "target": 0.2,
-     "disturbance": None, "params": _motor(0.9, 0.87, 1.14), "model": "consistent"},
-]  # fmt: skip
-VALIDATION_SEED = 7000
 
 
 def config_names() -> list[str]:
@@ -172,12 +150,40 @@ def load_config(config: str | Path) -> dict[str, Any]:
             raise ValueError(f"{path}: {key} must be an integer >= 1, got {value!r}")
     if "frame_skip" in (data.get("env_kwargs") or {}):
         raise ValueError(f"{path}: the agents train on the 1 ms env; frame_skip is not a setting")
+    if data.get("distribution") is not None and data["distribution"] not in DISTRIBUTIONS:
+        raise ValueError(
+            f"{path}: distribution must be one of {list(DISTRIBUTIONS)}, got {data['distribution']!r}"
+        )
     try:
         AgentSpec.from_dict(data["agent"])
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path}: agent: {err}") from None
     data["name"] = path.stem
     return data
+
+
+def environment(config: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The 1 ms env's arguments and the rig's a config trains on.
+
+    ``distribution: common``: the lab's one training and tuning distribution
+    (:mod:`ballbeam_gym.lab.distribution`), with the config's ``env_kwargs`` on top (the reward's
+    weights, say) and its ``rig`` if it has one; else the config's own ``env_kwargs`` and ``rig``.
+    An agent that reads the reference (``reference_rates``) gets ``BallBeam-v1``'s observation,
+    with the preview it reads.
+    """
+    env_kwargs = dict(config.get("env_kwargs") or {})
+    rig = _rig(config)
+    if config.get("distribution") == "common":
+        from ballbeam_gym.lab.distribution import ENV_KWARGS, RIG
+
+        env_kwargs = {**ENV_KWARGS, **env_kwargs}
+        rig = dict(RIG) if "rig" not in config else rig
+    spec = AgentSpec.from_dict(config["agent"])
+    if spec.reference_rates:
+        env_kwargs["observation"] = "v1"
+        if spec.preview:
+            env_kwargs.setdefault("preview_steps", spec.preview * spec.preview_stride)
+    return env_kwargs, rig
 
 
 def _rig(config: dict[str, Any]) -> dict[str, Any] | None:
@@ -189,8 +195,8 @@ def _rig(config: dict[str, Any]) -> dict[str, Any] | None:
     return rig
 
 
-def make_envs(config: dict[str, Any], n_envs: int, seed: int) -> tuple[Any, Any, AgentInterface]:
-    """The training envs, the validation envs (:data:`VALIDATION_EPISODES`) and the interface."""
+def make_envs(config: dict[str, Any], n_envs: int, seed: int) -> tuple[Any, AgentInterface]:
+    """The training envs and the interface."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from ballbeam_gym.sb3 import SB3VecEnv
@@ -200,23 +206,12 @@ def make_envs(config: dict[str, Any], n_envs: int, seed: int) -> tuple[Any, Any,
     spec = AgentSpec.from_dict(config["agent"])
     interface = AgentInterface(spec, dt=0.001)
     objective = dict(config.get("objective") or {})
-    env_kwargs = dict(config.get("env_kwargs") or {})
-    rig = _rig(config)
+    env_kwargs, rig = environment(config)
     train_env = DecisionVecEnv(
         SB3VecEnv.make(n_envs, rig=rig, frame_skip=1, **env_kwargs), interface, **objective
     )
     train_env.seed(seed)
-    eval_kwargs = {
-        k: env_kwargs[k] for k in ("reward_weights", "episode_seconds") if k in env_kwargs
-    }
-    eval_env = DecisionVecEnv(
-        SB3VecEnv.make(len(VALIDATION_EPISODES), rig=rig, frame_skip=1, **eval_kwargs),
-        interface,
-        episodes=VALIDATION_EPISODES,
-        episode_seed=VALIDATION_SEED,
-        **objective,
-    )
-    return VecMonitor(train_env), VecMonitor(eval_env), interface
+    return VecMonitor(train_env), interface
 
 
 def _zero_output(model: Any) -> None:
@@ -250,6 +245,100 @@ def _action_noise(config: dict[str, Any]) -> Any:
     raise ValueError(f"action_noise type must be normal or ornstein-uhlenbeck, got {kind!r}")
 
 
+def validation_episodes(per_category: int = VALIDATION_PER_CATEGORY) -> list[Any]:
+    """The model-selection episodes: the first ``per_category`` of each category of ``validation``.
+
+    Only the validation split selects models (protocol v2); the test and stress suites never do.
+    """
+    from ballbeam_gym.lab.suites import get_suite
+
+    chosen: dict[str, list[Any]] = {}
+    for e in get_suite("validation").episodes:
+        group = chosen.setdefault(e.tags[0], [])
+        if len(group) < per_category:
+            group.append(e)
+    return [e for group in chosen.values() for e in group]
+
+
+class ValidationCallback:
+    """Every ``eval_freq`` decisions: the current actor in NumPy on the validation episodes, by J.
+
+    The actor is exported as the :class:`~ballbeam_gym.agents.policy.AgentPolicy` it would ship
+    as and run by the lab (:func:`ballbeam_gym.lab.runner.run_episodes`, ``BallBeam-v1``'s
+    observation); each episode's cost J (:func:`ballbeam_gym.lab.cost.episode_cost`) is logged and
+    the model with the lowest mean J is saved as ``best_model.zip``. The log, ``validation.json``
+    (decisions, training env-seconds, mean J, every episode's J), makes the learning curve.
+
+    Args:
+        spec: the agent's spec (the export's).
+        episodes: the validation episodes.
+        env_kwargs: what the env observes.
+        eval_freq: decisions between evaluations (counted over all envs).
+        out: the run's folder.
+    """
+
+    def __init__(
+        self,
+        spec: AgentSpec,
+        episodes: list[Any],
+        env_kwargs: dict[str, Any],
+        eval_freq: int,
+        out: Path,
+    ) -> None:
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        outer = self
+
+        class _Callback(BaseCallback):
+            def _on_step(self) -> bool:
+                if self.num_timesteps - outer.last >= outer.eval_freq:
+                    outer.evaluate(self.model, self.num_timesteps)
+                return True
+
+        self.callback = _Callback()
+        self.spec = spec
+        self.episodes = episodes
+        self.env_kwargs = {
+            k: v for k, v in env_kwargs.items() if k in ("observation", "preview_steps")
+        }
+        self.eval_freq = eval_freq
+        self.out = out
+        self.last = 0
+        self.log: list[dict[str, Any]] = []
+        self.best = float("inf")
+
+    def evaluate(self, model: Any, timesteps: int) -> float:
+        """Export, run, log; save the model if it is the best so far. Returns its mean J (m)."""
+        from ballbeam_gym.lab.cost import episode_cost
+        from ballbeam_gym.lab.runner import run_episodes
+
+        from .export import export
+
+        self.last = timesteps
+        policy = export(model, self.spec)
+        results = run_episodes(policy, self.episodes, env_kwargs=self.env_kwargs)
+        costs = [
+            episode_cost(r.metrics, e.seconds)
+            for r, e in zip(results, sorted(self.episodes, key=lambda e: e.index), strict=True)
+        ]
+        mean = float(np.mean(costs))
+        self.log.append({
+            "timesteps": int(timesteps), "training_env_s": round(timesteps * self.spec.agent_dt, 3),
+            "mean_J": mean, "J": [round(c, 9) for c in costs],
+            "success": int(sum(bool(r.metrics["success"]) for r in results)),
+        })  # fmt: skip
+        if mean < self.best:
+            self.best = mean
+            model.save(self.out / "best_model")
+        (self.out / "validation.json").write_text(json.dumps(self.log, indent=1) + "\n")
+        return mean
+
+    @property
+    def env_seconds(self) -> float:
+        """The env-seconds the evaluations simulated."""
+        return float(len(self.log) * sum(e.seconds for e in self.episodes))
+
+
 def train_seed(
     config: dict[str, Any],
     seed: int,
@@ -263,6 +352,7 @@ def train_seed(
     torch_threads: int = 1,
     command: str = "",
     note: str = "",
+    validation_seconds: float | None = None,
 ) -> Path:
     """Train one seed into the folder ``out``, keep its best model, export it.
 
@@ -280,12 +370,13 @@ def train_seed(
             (14.5 ms against 1.4 ms for a 128x128 MLP on a batch of 256, at a load average of 5).
         command: the command line, recorded in the export.
         note: a remark recorded in the export.
+        validation_seconds: shorten the validation episodes to this (s), for a quick look;
+            None: their 20 s.
 
     Returns:
         The stem of the export, ``out/policy``.
     """
     import torch
-    from stable_baselines3.common.callbacks import EvalCallback
 
     from .export import export
 
@@ -297,16 +388,12 @@ def train_seed(
     freq = int(eval_freq if eval_freq is not None else config.get("eval_freq", 25_000))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    train_env, eval_env, interface = make_envs(config, n, seed)
-    callback = EvalCallback(
-        eval_env,
-        n_eval_episodes=len(VALIDATION_EPISODES),
-        eval_freq=max(freq // n, 1),
-        best_model_save_path=str(out),
-        log_path=str(out),
-        deterministic=True,
-        verbose=verbose,
+    train_env, interface = make_envs(config, n, seed)
+    env_kwargs, _ = environment(config)
+    episodes = validation_episodes(
+        int(config.get("validation_per_category", VALIDATION_PER_CATEGORY))
     )
+    validation = ValidationCallback(interface.spec, episodes, env_kwargs, freq, out)
     algo = _algorithm(config["algo"])
     kwargs = dict(config.get("algo_kwargs") or {})
     if config.get("action_noise") is not None:
@@ -334,14 +421,15 @@ def train_seed(
         }
     load_before = os.getloadavg()[0]
     start, cpu_start = time.perf_counter(), time.process_time()
-    model.learn(total_timesteps=total, callback=callback, progress_bar=progress_bar)
+    model.learn(total_timesteps=total, callback=validation.callback, progress_bar=progress_bar)
+    if validation.last < total:  # the final model is always evaluated, the best always known
+        validation.evaluate(model, model.num_timesteps)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     model.save(out / "final_model")
     best = out / "best_model.zip"
-    evaluations = len(callback.evaluations_timesteps)
-    chosen = algo.load(best, device="cpu") if best.is_file() else model
+    evaluations = len(validation.log)
+    chosen = algo.load(best, device="cpu")
     agent_dt = interface.spec.agent_dt
-    episode_s = float((config.get("env_kwargs") or {}).get("episode_seconds", 20.0))
     meta = {
         "command": command,
         **({"note": note} if note else {}),
@@ -352,14 +440,13 @@ def train_seed(
         "timesteps": total,
         "decision_period_s": agent_dt,
         "n_envs": n,
-        "budget_env_s": round(
-            total * agent_dt + evaluations * len(VALIDATION_EPISODES) * episode_s, 3
-        ),
+        "budget_env_s": round(total * agent_dt + validation.env_seconds, 3),
         "training_env_s": round(total * agent_dt, 3),
+        "validation_env_s": round(validation.env_seconds, 3),
         "evaluations": evaluations,
-        "best_eval_mean_reward": float(callback.best_mean_reward) if evaluations else None,
+        "best_validation_mean_J": validation.best,
         "eval_freq": freq,
-        "validation_episodes": len(VALIDATION_EPISODES),
+        "validation_episodes": [e.index for e in episodes],
         "train_seconds": round(wall, 1),
         "train_cpu_seconds": round(cpu, 1),
         "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
@@ -370,7 +457,6 @@ def train_seed(
     stem = out / "policy"
     policy.save(stem)
     train_env.close()
-    eval_env.close()
     return stem
 
 
@@ -592,11 +678,11 @@ def _main(argv: list[str] | None = None) -> int:
         lines = []
         for seed, stem in stems.items():
             info = json.loads(stem.with_suffix(".json").read_text())
-            reward = info["best_eval_mean_reward"]
             lines.append(
                 f"seed {seed}: {info['timesteps']} decisions ({info['budget_env_s']:.0f} env-s) "
-                f"in {info['train_seconds']} s; best validation reward "
-                + ("never evaluated" if reward is None else f"{reward:.1f}")
+                f"in {info['train_seconds']} s; best validation mean J "
+                f"{1e3 * info['best_validation_mean_J']:.2f} mm over {info['evaluations']} "
+                "evaluations"
             )
         folder.record.update(
             command=command, config=cfg["name"], seeds=seeds,

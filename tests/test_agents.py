@@ -316,6 +316,7 @@ def _tiny_config(name):
     cfg = load_config(name)
     cfg["n_envs"] = 2
     cfg["env_kwargs"]["episode_seconds"] = 1.0
+    cfg["validation_per_category"] = 1
     kwargs = cfg["algo_kwargs"]
     if cfg["algo"] == "ppo":
         kwargs.update(n_steps=64, batch_size=64, n_epochs=1)
@@ -327,14 +328,21 @@ def _tiny_config(name):
 @pytest.mark.parametrize("name", sorted(p.stem for p in CONFIG_DIR.glob("*.yml")))
 def test_short_training_run_of_each_config_exports_what_the_model_does(name, tmp_path):
     cfg = _tiny_config(name)
-    stem = train_seed(cfg, 0, tmp_path / "run", timesteps=400, eval_freq=200, command="pytest")
-    for f in ("policy.npz", "policy.json", "final_model.zip", "best_model.zip", "evaluations.npz"):
+    stem = train_seed(
+        cfg, 0, tmp_path / "run", timesteps=400, eval_freq=200, command="pytest",
+        validation_seconds=0.5,
+    )  # fmt: skip
+    for f in ("policy.npz", "policy.json", "final_model.zip", "best_model.zip", "validation.json"):
         assert (tmp_path / "run" / f).is_file(), f
     policy = agents.load(path=stem)
     meta = json.loads(stem.with_suffix(".json").read_text())
     assert meta["timesteps"] == 400 and meta["command"] == "pytest" and meta["evaluations"] == 2
     assert meta["config"]["agent"] == cfg["agent"] and meta["seed"] == 0
-    assert meta["budget_env_s"] == pytest.approx(400 * 0.02 + 2 * 8 * 1.0)
+    # the training's decisions and the validation episodes' simulated seconds (10 of 0.5 s, twice)
+    assert meta["budget_env_s"] == pytest.approx(400 * 0.02 + 2 * 10 * 0.5)
+    log = json.loads((tmp_path / "run" / "validation.json").read_text())
+    assert [e["timesteps"] for e in log] == [200, 400] and len(log[0]["J"]) == 10
+    assert meta["best_validation_mean_J"] == min(e["mean_J"] for e in log)
     from ballbeam_gym.agents.train import _algorithm
 
     model = _algorithm(cfg["algo"]).load(tmp_path / "run" / "best_model.zip", device="cpu")
@@ -345,18 +353,24 @@ def test_short_training_run_of_each_config_exports_what_the_model_does(name, tmp
     assert_allclose(again.network(x), policy.network(x), atol=1e-6)
 
 
-def test_every_config_is_valid_and_names_its_bar():
+def test_every_config_trains_on_the_common_distribution():
+    from ballbeam_gym.agents.train import environment
+
+    from ballbeam_gym.lab.distribution import ENV_KWARGS, RIG
+
     for path in CONFIG_DIR.glob("*.yml"):
         cfg = load_config(path)
-        assert cfg["quality"] == ("rig" if cfg["rig"] else "plain")
-        if cfg["rig"]:
-            assert cfg["rig"]["noise"] is True and tuple(cfg["rig"]["delay_steps"]) == (0, 3)
+        env_kwargs, rig = environment(cfg)
+        assert cfg["distribution"] == "common" and rig == RIG, path.name
+        assert {k: env_kwargs[k] for k in ENV_KWARGS} == ENV_KWARGS, path.name
+        assert env_kwargs["observation"] == "v1" and cfg["quality"] in ("plain", "rig")
 
 
 def test_a_seed_alone_and_in_a_family_train_the_same_weights(tmp_path):
     cfg = _tiny_config("ppo")
-    stems = train(cfg, [3, 4], tmp_path / "two", timesteps=256, eval_freq=128)
-    alone = train_seed(cfg, 3, tmp_path / "alone", timesteps=256, eval_freq=128)
+    short = dict(timesteps=256, eval_freq=128, validation_seconds=0.2)
+    stems = train(cfg, [3, 4], tmp_path / "two", **short)
+    alone = train_seed(cfg, 3, tmp_path / "alone", **short)
     a, b = AgentPolicy.from_files(stems[3]), AgentPolicy.from_files(alone)
     for (wa, ba), (wb, bb) in zip(a.weights, b.weights, strict=True):
         assert_array_equal(wa, wb)

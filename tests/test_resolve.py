@@ -254,7 +254,7 @@ def test_sb3_zip_at_frame_skip_20_holds_its_action_for_20_ms(ppo_zip):
     _assert_holds(traj.inputs, 20)
     # Its decisions are the model's own on the env's raw observations.
     model = PPO.load(ppo_zip, device="cpu")
-    first, _ = model.predict(traj.observations[0].astype(np.float32), deterministic=True)
+    first, _ = model.predict(traj.observations[0, :5].astype(np.float32), deterministic=True)
     assert traj.inputs[0] == pytest.approx(float(first[0]), abs=1e-6)
     # A bare zip records no period: it must be named, never assumed.
     with pytest.raises(PolicySpecError, match=r"does not record its control period.*frame_skip=20"):

@@ -1,25 +1,22 @@
-# ppo: Stable-Baselines3 PPO on the plant as it is (no rig model), deciding every 20 ms on the last
-# observation alone: the plain design of the first shipped agents. Trained by
-# `python -m ballbeam_gym.agents.train --config ppo`; the format is documented in
-# ballbeam_gym/agents/train.py. (examples/rl_zoo/ppo.yml trains the same design in RL Zoo.)
+# ppo: Stable-Baselines3 PPO deciding every 20 ms on the last measurement alone (with
+# BallBeam-v1's exact derivatives of the setpoint): the plain design, trained on the common
+# distribution (the rig model in every episode, noise in half). Trained by
+# `ballbeam-train --config ppo --seeds 0-4`; the format is documented in
+# ballbeam_gym/agents/train.py. (examples/rl_zoo/ppo.yml trains the v0 design in RL Zoo.)
 algo: ppo
 n_timesteps: 2000000         # decisions (20 ms each), summed over the envs
 n_envs: 64
 eval_freq: 100000
-quality: plain
+quality: rig
 agent:
+  reference_rates: true
   observation: last
   previous_output: false
   action: direct
-rig: null
-env_kwargs:
-  randomize_ball: true
-  target: random
-  x0_low: [0.02, -0.1, -0.09, -0.3]
-  x0_high: [0.38, 0.1, 0.09, 0.3]
-  disturbance: random
+distribution: common         # ballbeam_gym.lab.distribution: the one training and tuning distribution
+env_kwargs:                  # on top of it
   reward_weights:
-    stop_penalty: 10.0
+    stop_penalty: 10.0       # touching a stop costs more than any faster transient earns
 policy_kwargs:
   net_arch: [128, 128]
   log_std_init: -1.0

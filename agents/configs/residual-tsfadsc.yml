@@ -1,5 +1,5 @@
 # residual-tsfadsc: SAC learning a bounded correction to TSFADSC's voltage on the 1 ms rig model
-# (python -m ballbeam_gym.agents.train --config residual-tsfadsc), the format is documented in
+# (ballbeam-train --config residual-tsfadsc), the format is documented in
 # ballbeam_gym/agents/train.py. TSFADSC runs on every 1 ms measurement with its default design (Table I);
 # the agent decides every 20 ms a correction y, |y| <= 2 V, held in between: u = clip(u_TSFADSC + y).
 algo: sac
@@ -8,6 +8,7 @@ n_envs: 16
 eval_freq: 25000
 quality: rig                 # the bar of ballbeam_gym.agents.quality that --ship applies
 agent:                       # ballbeam_gym.agents.policy.AgentSpec: what travels with the policy
+  reference_rates: true      # BallBeam-v1: the setpoint's exact derivatives
   observation: mean          # features of the mean of the 20 measurements since the last decision
   history: 1                 # and of the window before
   error_integral: true       # the tracking error's integral (without it the correction's bias
@@ -20,19 +21,10 @@ agent:                       # ballbeam_gym.agents.policy.AgentSpec: what travel
 objective:                   # ballbeam_gym.agents.envs.DecisionVecEnv
   rate_l1: 0.5               # per decision, 0.5 |dy| / 2 V
   output_l2: 0.05            # and 0.05 (y / 2 V)^2: no correction where it gains nothing
-rig:
-  noise: true                # 0.5 mm rms on the ball position
-  delay_steps: [0, 3]        # drawn per episode
-env_kwargs:                  # the 1 ms BallBeamVectorEnv
-  randomize_ball: true       # m_B in [0.018, 0.032] kg, R in [0.008, 0.010] m
-  target: random             # y_d in [0.1, 0.3] m
-  x0_low: [0.02, -0.1, -0.09, -0.3]
-  x0_high: [0.38, 0.1, 0.09, 0.3]
-  disturbance: random        # half the episodes: a pulse of up to 0.04 N for 0.05-0.2 s
-  randomize_motor: 0.15      # K_t, K_b, R_a each within +-15 % of Table I
-  model_mix: {nominal: 0.7, consistent: 0.3}
+distribution: common         # ballbeam_gym.lab.distribution: the one training and tuning distribution
+env_kwargs:                  # on top of it
   reward_weights:
-    stop_penalty: 10.0
+    stop_penalty: 10.0       # touching a stop costs more than any faster transient earns
 policy_kwargs:
   net_arch: [128, 128]
 algo_kwargs:

@@ -1,12 +1,14 @@
-# sac-rig: SAC on the 1 ms rig model (python -m ballbeam_gym.agents.train --config sac-rig), the format is
+# sac-rig: SAC on the 1 ms rig model (ballbeam-train --config sac-rig --seeds 0-4), the format is
 # documented in ballbeam_gym/agents/train.py. The agent decides every 20 ms; its output is held over the
-# 1 ms env under the rig (ADC, encoder, velocity filters, PWM, position noise, 0-3 ms of delay).
+# 1 ms env under the rig (ADC, encoder, velocity filters, PWM, position noise, 0-3 ms of delay) of
+# the common distribution.
 algo: sac
 n_timesteps: 300000          # decisions (20 ms each), summed over the envs
 n_envs: 16
 eval_freq: 25000
 quality: rig                 # the bar of ballbeam_gym.agents.quality that --ship applies
 agent:                       # ballbeam_gym.agents.policy.AgentSpec: what travels with the policy
+  reference_rates: true      # BallBeam-v1: the setpoint's exact derivatives
   observation: mean          # features of the mean of the 20 measurements since the last decision
   history: 2                 # and of the two windows before
   error_integral: true       # the tracking error's integral (integral action: no offset)
@@ -15,19 +17,10 @@ agent:                       # ballbeam_gym.agents.policy.AgentSpec: what travel
   lowpass_alpha: 0.5         # to catch case 2's ball, 2 cm from the end on a tilted beam)
 objective:                   # ballbeam_gym.agents.envs.DecisionVecEnv
   rate_l1: 0.5               # per decision, 0.5 |du| / u_max: prices the voltage's total variation
-rig:
-  noise: true                # 0.5 mm rms on the ball position
-  delay_steps: [0, 3]        # drawn per episode
-env_kwargs:                  # the 1 ms BallBeamVectorEnv
-  randomize_ball: true       # m_B in [0.018, 0.032] kg, R in [0.008, 0.010] m
-  target: random             # y_d in [0.1, 0.3] m
-  x0_low: [0.02, -0.1, -0.09, -0.3]
-  x0_high: [0.38, 0.1, 0.09, 0.3]
-  disturbance: random        # half the episodes: a pulse of up to 0.04 N for 0.05-0.2 s
-  randomize_motor: 0.15      # K_t, K_b, R_a each within +-15 % of Table I
-  model_mix: {nominal: 0.7, consistent: 0.3}
+distribution: common         # ballbeam_gym.lab.distribution: the one training and tuning distribution
+env_kwargs:                  # on top of it
   reward_weights:
-    stop_penalty: 10.0
+    stop_penalty: 10.0       # touching a stop costs more than any faster transient earns
 policy_kwargs:
   net_arch: [128, 128]
 algo_kwargs:

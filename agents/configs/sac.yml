@@ -1,23 +1,20 @@
-# sac: Stable-Baselines3 SAC on the plant as it is (no rig model), deciding every 20 ms on the last
-# observation alone: the plain design of the first shipped agents. Trained by
-# `python -m ballbeam_gym.agents.train --config sac`; the format is documented in
-# ballbeam_gym/agents/train.py. (examples/rl_zoo/sac.yml trains the same design in RL Zoo.)
+# sac: Stable-Baselines3 SAC deciding every 20 ms on the last measurement alone (with
+# BallBeam-v1's exact derivatives of the setpoint): the plain design, trained on the common
+# distribution (the rig model in every episode, noise in half). Trained by
+# `ballbeam-train --config sac --seeds 0-4`; the format is documented in
+# ballbeam_gym/agents/train.py. (examples/rl_zoo/sac.yml trains the v0 design in RL Zoo.)
 algo: sac
 n_timesteps: 300000          # decisions (20 ms each), summed over the envs
 n_envs: 8
 eval_freq: 25000
-quality: plain               # the bar of ballbeam_gym.agents.quality that --ship applies
+quality: rig                 # the bar of ballbeam_gym.agents.quality that --ship applies
 agent:                       # ballbeam_gym.agents.policy.AgentSpec: what travels with the policy
+  reference_rates: true      # BallBeam-v1: the setpoint's exact derivatives
   observation: last          # the features of the last observation
   previous_output: false
   action: direct             # u = a u_max
-rig: null                    # the plant as it is
-env_kwargs:                  # the 1 ms BallBeamVectorEnv
-  randomize_ball: true       # m_B in [0.018, 0.032] kg, R in [0.008, 0.010] m
-  target: random             # y_d in [0.1, 0.3] m
-  x0_low: [0.02, -0.1, -0.09, -0.3]
-  x0_high: [0.38, 0.1, 0.09, 0.3]
-  disturbance: random        # half the episodes: a pulse of up to 0.04 N for 0.05-0.2 s
+distribution: common         # ballbeam_gym.lab.distribution: the one training and tuning distribution
+env_kwargs:                  # on top of it
   reward_weights:
     stop_penalty: 10.0       # touching a stop costs more than any faster transient earns
 policy_kwargs:

@@ -33,7 +33,7 @@ class _Hold:
 def _warm_up() -> None:
     import gymnasium as gym
 
-    env = gym.make("BallBeam-v0", disable_env_checker=True, episode_seconds=0.002)
+    env = gym.make("BallBeam-v1", disable_env_checker=True, episode_seconds=0.002)
     env.reset(seed=0)
     env.step(np.array([2.1], dtype=np.float32))
     for rig in (None, {"noise": True}):

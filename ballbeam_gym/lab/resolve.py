@@ -64,7 +64,8 @@ __all__ = [
 _LABEL = re.compile(r"^([A-Za-z0-9_][A-Za-z0-9_.+@-]*)=(.+)$")
 _OPTION = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)=(.*)$")
 _MODULE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
-_PROBE_OBS = np.array([0.3, 0.0, 0.0, 0.0, 0.2], dtype=np.float32)
+#: The probe's observation: ``BallBeam-v1``'s on the causal track (y_d and its derivatives).
+_PROBE_OBS = np.array([0.3, 0.0, 0.0, 0.0, 0.2, 0.0, 0.0], dtype=np.float32)
 #: Observation layouts of a model: ``RAW``, the env's own observations with volts as actions (a
 #: model trained on ``BallBeam-v0`` itself); ``FEATURES``, the features of :mod:`ballbeam_gym.features`
 #: with actions in [-1, 1] (a model trained through ``FeatureVecEnv`` or ``FeatureWrapper``). A
@@ -182,7 +183,8 @@ class SB3Policy:
         """Volts for raw observations, deterministic."""
         from ballbeam_gym.features import features, volts
 
-        obs = np.asarray(observation, dtype=np.float32)
+        # The model saw BallBeam-v0's five values: the benchmark's v1 observation begins with them.
+        obs = np.asarray(observation, dtype=np.float32)[..., :5]
         if self.layout == FEATURES:
             obs = features(obs)
         if self.normalize is not None:
@@ -742,7 +744,7 @@ def _probe(spec: ParsedSpec, policy: Any) -> bool:
     if not (isinstance(out, tuple) and len(out) == 2):
         raise _fail(spec, "predict() must return (actions, state) as Stable-Baselines3's does")
     _check_action(spec, out[0], None)
-    batch = np.stack([_PROBE_OBS, _PROBE_OBS + np.float32([0.05, 0, 0, 0, 0])])
+    batch = np.stack([_PROBE_OBS, _PROBE_OBS + np.float32([0.05, 0, 0, 0, 0, 0, 0])])
     try:
         out = policy.predict(
             batch, state=None, episode_start=np.array([True, True]), deterministic=True

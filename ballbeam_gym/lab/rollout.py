@@ -119,7 +119,8 @@ class Trajectory:
         time: (N,) s.
         states: (N, 4) true states ``[x1 m, x2 m/s, x3 rad, x4 rad/s]``.
         inputs: (N,) applied voltage (V).
-        observations: (N, 5) what the policy saw (differs from the states under a rig wrapper).
+        observations: (N, w) what the policy saw (differs from the states under a rig wrapper):
+            ``BallBeam-v1``'s observation (w = 7 + its preview) or v0's (w = 5).
         target: (N,) setpoint y_d (m).
         beam_on_stop: (N,) whether the beam rests on a stop.
         disturbance: (N,) external force on the ball (N).
@@ -221,13 +222,14 @@ def rollout(
         options: further reset options.
         wrapper: applied to a new env (e.g. :class:`~ballbeam_gym.wrappers.RigWrapper`).
         mode: a label stored in ``info["mode"]`` (``"sim"`` or ``"rig"``).
-        **env_kwargs: arguments of ``gym.make("BallBeam-v0", ...)`` when ``env`` is None.
+        **env_kwargs: arguments of ``gym.make("BallBeam-v1", ...)`` when ``env`` is None (the
+            benchmark's interface: the v1 observation; ``observation="v0"`` for the old one).
 
     Returns:
         The trajectory.
     """
     if env is None:
-        env = gym.make("BallBeam-v0", disable_env_checker=True, **env_kwargs)
+        env = gym.make("BallBeam-v1", disable_env_checker=True, **env_kwargs)
         if wrapper is not None:
             env = wrapper(env)
     base = env.unwrapped
@@ -317,7 +319,7 @@ def rollout_batch(
         diagnostics: the policy's state columns to record (``None``: all of them).
         observations: record what the policy saw (else ``Trajectory.observations`` has no columns).
         progress: called every 100 steps with ``(steps done, steps of the longest episode)``.
-        **env_kwargs: arguments of the vector env.
+        **env_kwargs: arguments of the vector env (by default with ``BallBeam-v1``'s observation).
 
     Returns:
         One trajectory per row.
@@ -327,7 +329,7 @@ def rollout_batch(
     if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
         raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
 
-    base = BallBeamVectorEnv(n_episodes, **env_kwargs)
+    base = BallBeamVectorEnv(n_episodes, **{"observation": "v1", **env_kwargs})
     venv: Any = base
     if rig is not None:
         from ..wrappers import RigVectorWrapper
@@ -346,7 +348,7 @@ def rollout_batch(
 
     horizon = round(base.episode_seconds / base.dt)
     capacity = horizon // record_every + n + 2  # every kept sample, plus one per ending row
-    width = 5 if observations else 0
+    width = base.single_observation_space.shape[0] if observations else 0
     time_buf = np.zeros((capacity, n))
     state_buf = np.zeros((capacity, n, 4))
     obs_buf = np.zeros((capacity, n, width))

@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import time
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -106,6 +106,7 @@ def run_episodes(
     chunk: int = CHUNK,
     label: str | None = None,
     suite: str = "",
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> list[EpisodeResult]:
     """Run one policy on episodes and measure them.
 
@@ -123,6 +124,8 @@ def run_episodes(
         chunk: rows per vector-env run.
         label: the policy's name in error messages (default: its ``spec`` or class name).
         suite: the suite's name in error messages.
+        env_kwargs: what the env observes (a suite's :attr:`~ballbeam_gym.lab.suites.Suite.env_kwargs`;
+            default: ``BallBeam-v1``'s observation without preview, the causal track).
 
     Returns:
         One result per episode, in index order.
@@ -132,6 +135,7 @@ def run_episodes(
             observation, naming the policy, the suite, the episode's index and the step.
     """
     name = label or str(getattr(policy, "spec", None) or type(policy).__name__)
+    observe = dict(env_kwargs or {"observation": "v1"})
 
     def failure(e: Episode, err: PolicyStepError) -> PolicyRunError:
         where = f" of suite {suite!r}" if suite else ""
@@ -155,7 +159,7 @@ def run_episodes(
 
         return rollout(
             policy, seed=e.seed, options=e.reset_options(), wrapper=wrapper, mode=e.mode,
-            episode_seconds=e.seconds,
+            episode_seconds=e.seconds, **observe,
         )  # fmt: skip
 
     if batched:
@@ -171,6 +175,7 @@ def run_episodes(
                     diagnostics=None if record else _METRIC_DIAGNOSTICS,
                     observations=record,
                     episode_seconds=rows[0].seconds,
+                    **observe,
                 )
             except PolicyStepError as err:
                 if err.rows:
@@ -224,12 +229,14 @@ def _resolved(spec: str, token: str = "") -> Any:
     return _POLICIES[key]
 
 
-def _task(task: tuple[str, list[Episode], str, bool, str, str]) -> list[EpisodeResult]:
+def _task(
+    task: tuple[str, list[Episode], str, bool, str, str, dict[str, Any]],
+) -> list[EpisodeResult]:
     """One (policy, chunk of episodes) task: plain arguments in, plain results out."""
-    spec, episodes, success_rule, record, token, suite = task
+    spec, episodes, success_rule, record, token, suite, env_kwargs = task
     return run_episodes(
         _resolved(spec, token), episodes, success_rule=success_rule, record=record, label=spec,
-        suite=suite,
+        suite=suite, env_kwargs=env_kwargs,
     )  # fmt: skip
 
 
@@ -263,7 +270,7 @@ def evaluate(
     """
     executor = executor or SerialExecutor()
     token = new_token()
-    tasks: list[tuple[str, list[Episode], str, bool, str, str]] = []
+    tasks: list[tuple[str, list[Episode], str, bool, str, str, dict[str, Any]]] = []
     names: list[str] = []
     for spec in specs:
         for item in suites:
@@ -273,7 +280,9 @@ def evaluate(
                 chunks = _chunks(suite.episodes)
             else:  # one observation at a time: spread the episodes over the workers
                 chunks = [[e] for e in suite.episodes]
-            tasks += [(spec, c, suite.success, keep, token, suite.name) for c in chunks]
+            tasks += [
+                (spec, c, suite.success, keep, token, suite.name, suite.env_kwargs) for c in chunks
+            ]
             names += [suite.name] * len(chunks)
     # Longest tasks first keeps the workers busy to the end; the results are put back in order.
     order = sorted(range(len(tasks)), key=lambda i: -len(tasks[i][1]))
@@ -318,7 +327,7 @@ def policy_timing(policy: Any, seconds: float = 20.0, case: int = 1) -> dict[str
     """
     import gymnasium as gym
 
-    env = gym.make("BallBeam-v0", case=case, episode_seconds=seconds, disable_env_checker=True)
+    env = gym.make("BallBeam-v1", case=case, episode_seconds=seconds, disable_env_checker=True)
     obs, _ = env.reset(seed=0)
     state, start, samples = None, np.array([True]), []
     while True:
