@@ -9,6 +9,7 @@ instant. CasADi is an optional dependency: ``pip install "ballbeam-tsfadsc[mpc]"
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import time
@@ -22,7 +23,7 @@ from ballbeam_gym.adapters import casadi_functions
 from ballbeam_gym.dynamics import equilibrium_voltage
 from ballbeam_gym.integrator import DT_INTERNAL
 from ballbeam_gym.model import BallBeamModel
-from ballbeam_gym.params import BallBeamParams
+from ballbeam_gym.params import COEFFICIENT_FIELDS, BallBeamParams
 from ballbeam_gym.policy import check_dt
 from ballbeam_gym.space import Dimension
 from ballbeam_gym.validation import describe, integer, mapping, real, reals
@@ -239,6 +240,9 @@ class NMPC(Controller):
             carries them, else a constant y_d), ``"preview"``, ``"extrapolate"`` or
             ``"constant"``.
         preview_dt: the spacing of the observation's preview (s), the env's ``preview_dt``.
+        plant_parameters: fields of :data:`~ballbeam_gym.params.COEFFICIENT_FIELDS` left as
+            parameters of the NLP, built once: :meth:`set_plant` gives them values (the benchmark's
+            oracle knows each episode's plant). Empty: the design parameters throughout.
         solver: ``"fatrop"``, ``"ipopt"`` or ``"sqpmethod"`` (with qrqp).
         max_iter: the solver's iteration limit, in ``[1, MAX_SOLVER_ITERATIONS]``; beyond it the
             fallback acts.
@@ -299,8 +303,17 @@ class NMPC(Controller):
         solver_options: dict[str, Any] | None = None,
         reference: str = "auto",
         preview_dt: float = 0.02,
+        plant_parameters: tuple[str, ...] = (),
     ) -> None:
         super().__init__(params, dt)
+        plant_parameters = tuple(plant_parameters)
+        unknown = sorted(set(plant_parameters) - set(COEFFICIENT_FIELDS))
+        if unknown or len(set(plant_parameters)) != len(plant_parameters):
+            raise ValueError(
+                f"plant_parameters must be distinct fields among {list(COEFFICIENT_FIELDS)}, got "
+                f"{describe(plant_parameters)}"
+            )
+        self.plant_parameters = plant_parameters
         if not isinstance(reference, str) or reference not in REFERENCES:
             raise ValueError(
                 f"unknown reference {describe(reference)}; valid are {list(REFERENCES)}"
@@ -388,6 +401,29 @@ class NMPC(Controller):
         self._fallback_gain: tuple[float, ...] = tuple(lqr.K.tolist())
         self._check_solver_options(_import_casadi())
         self._build()
+        self.set_plant(self.params)
+
+    def set_plant(self, plant: BallBeamParams) -> None:
+        """The values of :attr:`plant_parameters` the next solves predict with (and the estimator).
+
+        With ``plant_parameters`` the NLP is built once with those fields as parameters; this sets
+        them, e.g. to an episode's true plant (the benchmark's oracle), without rebuilding. The
+        other fields stay the design parameters'.
+
+        Raises:
+            ValueError: for a ``plant`` that is not a :class:`BallBeamParams`.
+        """
+        if not isinstance(plant, BallBeamParams):
+            raise ValueError(f"plant must be a BallBeamParams, got {describe(plant)}")
+        self.plant = plant
+        self._plant_values = np.array([float(getattr(plant, f)) for f in self.plant_parameters])
+        values = {f: getattr(plant, f) for f in self.plant_parameters}
+        #: The model the estimator predicts with: the design model with the plant's values.
+        self.estimator_model = (
+            BallBeamModel(self.model, dataclasses.replace(self.params, **values))
+            if values
+            else self.design_model
+        )
 
     # --- construction ----------------------------------------------------------------------------
     def _build(self) -> None:
@@ -397,27 +433,48 @@ class NMPC(Controller):
         #: The design model: the public model (ballbeam_gym.model) of the design parameters.
         self.design_model = BallBeamModel(self.model, p)
         h = self.control_period / self.rk4_substeps
-        #: Phi(x, u): the prediction model on the control grid, the public model's step without
-        #: the stops' projection (the stops are constraints here).
-        self.phi = casadi_functions(self.design_model, self.control_period, h=h, stops=False).phi
+        names = self.plant_parameters
+        pp = ca.SX.sym("plant", len(names))
+        phi_p = casadi_functions(
+            self.design_model, self.control_period, h=h, stops=False, parameters=names
+        ).phi
+        #: Phi(x, u[, p]): the prediction model on the control grid, the public model's step
+        #: without the stops' projection (the stops are constraints here); p the values of
+        #: :attr:`plant_parameters`, when there are any.
+        self.phi = phi_p
         x = ca.SX.sym("x", _NX)
         u = ca.SX.sym("u")
-        x_next = self.phi(x, u)
-        self._gamma = ca.Function("gamma", [x, u], [ca.jacobian(x_next, u)])
-        jac = ca.Function("linearisation", [x, u], [ca.jacobian(x_next, x), ca.jacobian(x_next, u)])
+
+        def step(xk: Any, uk: Any) -> Any:
+            return phi_p(xk, uk, pp) if names else phi_p(xk, uk)
+
+        x_next = step(x, u)
+        self._gamma = ca.Function("gamma", [x, u, pp], [ca.jacobian(x_next, u)])
+        self._phi_num = ca.Function("phi_num", [x, u, pp], [x_next])
+        jac = ca.Function(
+            "linearisation", [x, u, pp], [ca.jacobian(x_next, x), ca.jacobian(x_next, u)]
+        )
+        # The cost's steady voltage with the plant's coefficients (symbols of pp where chosen).
+        c_plant = (
+            BallBeamModel(self.model, p, symbols={f: pp[i] for i, f in enumerate(names)}).c
+            if names
+            else c
+        )
 
         x_eq = [self.design_target, 0.0, 0.0, 0.0]
         u_eq = float(equilibrium_voltage(self.design_target, 0.0, c))
-        a_d, b_d = (m.full() for m in jac(x_eq, u_eq))
+        design_values = [float(getattr(p, f)) for f in names]
+        a_d, b_d = (m.full() for m in jac(x_eq, u_eq, design_values))
         q_m, r_m = np.diag(self.q), np.array([[self.r]])
         #: P, the terminal weight: the discrete Riccati solution at the design target.
         self.P = solve_discrete_are(a_d, b_d, q_m, r_m)
 
         # Decision variables stage by stage, [x_k, u_k, s_k], as fatrop needs them. The
         # parameters: x(t), d̂, and the reference at every node: r_k, its rate and acceleration.
-        par = ca.SX.sym("p", _NX + 1 + 3 * (n + 1))
-        x0, d_hat = par[:_NX], par[_NX]
-        refs = par[_NX + 1 :]
+        core = ca.SX.sym("p", _NX + 1 + 3 * (n + 1))
+        par = ca.vertcat(core, pp)
+        x0, d_hat = core[:_NX], core[_NX]
+        refs = core[_NX + 1 :]
         r_k, rdot_k, rddot_k = refs[: n + 1], refs[n + 1 : 2 * (n + 1)], refs[2 * (n + 1) :]
         rho1, rho2 = self.slack_weights
         x1_lo, x1_hi = self.x1_margin, p.l - self.x1_margin
@@ -464,9 +521,9 @@ class NMPC(Controller):
             x_s = ca.vertcat(r_k[k], rdot_k[k], -rddot_k[k] / (c.A * c.g), 0.0)
             e = xk - x_s
             if k < n:
-                u_s = equilibrium_voltage(r_k[k], 0.0, c) - d_hat
+                u_s = equilibrium_voltage(r_k[k], 0.0, c_plant) - d_hat
                 cost += ca.bilin(q_m, e, e) + self.r * (uk_list[k] - u_s) ** 2
-                g.append(xk_list[k + 1] - self.phi(xk, uk_list[k] + d_hat))
+                g.append(xk_list[k + 1] - step(xk, uk_list[k] + d_hat))
                 lbg += [0.0] * _NX
                 ubg += [0.0] * _NX
             else:
@@ -576,7 +633,7 @@ class NMPC(Controller):
         xs[0] = x0
         for k in range(self.horizon):
             us[k] = self._fallback_voltage(xs[k].tolist(), y_d, d_hat)
-            xs[k + 1] = self.phi(xs[k], us[k] + d_hat).full().ravel()
+            xs[k + 1] = self._phi_num(xs[k], us[k] + d_hat, self._plant_values).full().ravel()
         return xs, us
 
     def _guess(self, x0: np.ndarray, y_d: float, d_hat: float, row: list[float]) -> np.ndarray:
@@ -608,8 +665,8 @@ class NMPC(Controller):
         f = self.state_fields
         x_prev = row[f.index("x1_prev") : f.index("x4_prev") + 1]
         u_prev = row[f.index("held_voltage")] + d_hat
-        predicted = self.design_model.phi(x_prev, u_prev, self.control_period, h=self._h_fine)
-        gamma = self._gamma(x_prev, u_prev).full().ravel()
+        predicted = self.estimator_model.phi(x_prev, u_prev, self.control_period, h=self._h_fine)
+        gamma = self._gamma(x_prev, u_prev, self._plant_values).full().ravel()
         error = np.asarray(x) - np.asarray(predicted)
         step = self.estimator_gain * float(gamma @ error) / float(gamma @ gamma)
         if not math.isfinite(step):
@@ -659,7 +716,8 @@ class NMPC(Controller):
         start = time.perf_counter()
         try:
             sol = self._nlpsol(
-                x0=guess, p=np.r_[x0, d_hat, refs.ravel()], lbx=self._lbw, ubx=self._ubw,
+                x0=guess, p=np.r_[x0, d_hat, refs.ravel(), self._plant_values], lbx=self._lbw,
+                ubx=self._ubw,
                 lbg=self._lbg, ubg=self._ubg,
             )  # fmt: skip
             stats = self._nlpsol.stats()

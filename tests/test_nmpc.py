@@ -90,6 +90,27 @@ def test_terminal_cost_is_the_riccati_solution_and_near_the_setpoint_nmpc_is_tha
     assert float(action[0]) == pytest.approx(u_eq - k @ dx, abs=2e-3)
 
 
+def test_plant_parameters_predict_with_the_values_set_and_the_design_values_change_nothing(ctrl20):
+    import dataclasses
+
+    from ballbeam_gym.params import COEFFICIENT_FIELDS
+
+    oracle = NMPC(dt=0.02, plant_parameters=COEFFICIENT_FIELDS)
+    obs = _observations(4, seed=3)
+    a_plain, _ = ctrl20.predict(obs, episode_start=np.ones(4, dtype=bool))
+    a_param, _ = oracle.predict(obs, episode_start=np.ones(4, dtype=bool))
+    assert_allclose(a_param, a_plain, atol=1e-5)  # the same NLP, its plant fields as parameters
+    heavy = dataclasses.replace(P, m_B=2.0 * P.m_B, R_a=1.1 * P.R_a)
+    oracle.set_plant(heavy)
+    x, u = (0.25, 0.1, 0.02, -0.3), 1.5
+    want = NMPC(heavy, dt=0.02).phi(x, u).full().ravel()
+    got = oracle._phi_num(x, u, oracle._plant_values).full().ravel()
+    assert_allclose(got, want, rtol=1e-12, atol=1e-14)
+    assert not np.allclose(got, ctrl20.phi(x, u).full().ravel(), rtol=1e-6)
+    a_heavy, _ = oracle.predict(obs, episode_start=np.ones(4, dtype=bool))
+    assert np.isfinite(a_heavy).all() and not np.allclose(a_heavy, a_plain, atol=1e-3)
+
+
 # --- the predict contract ------------------------------------------------------------------------
 def test_predict_shapes_single_and_batched(ctrl):
     obs = _observations(3)
@@ -222,8 +243,14 @@ def test_bad_arguments_raise_naming_the_value():
         NMPC(horizon=0)
     with pytest.raises(ValueError, match=r"valid solvers are \['fatrop', 'ipopt', 'sqpmethod'\]"):
         NMPC(solver="snopt")
-    with pytest.raises(ValueError, match=r"valid models are \['nominal', 'simplified'\]"):
+    with pytest.raises(
+        ValueError, match=r"valid models are \['nominal', 'simplified', 'consistent'\]"
+    ):
         NMPC(model="fuzzy")
+    with pytest.raises(ValueError, match=r"plant_parameters must be distinct fields among .*'m_B'"):
+        NMPC(plant_parameters=("mass",))
+    with pytest.raises(ValueError, match="plant must be a BallBeamParams, got"):
+        NMPC().set_plant({"m_B": 0.1})
     with pytest.raises(
         ValueError, match=r"NMPC estimator_gain must be a finite real number in \[0, 1\], got 2"
     ):

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from ballbeam_gym.controllers import CONTROLLERS
 
+from ballbeam_gym.lab.cost import episode_cost
 from ballbeam_gym.lab.executors import ProcessExecutor
-from ballbeam_gym.lab.suites import TRAINING_BOX, get_suite
-from ballbeam_gym.lab.tuning import objective, tune, tuning_episodes
+from ballbeam_gym.lab.suites import get_suite
+from ballbeam_gym.lab.tuning import TUNING_SEED, objective, tune, tuning_episodes
 from ballbeam_gym.space import build_kwargs, space_bounds
 
 optuna = pytest.importorskip("optuna")
@@ -35,24 +36,31 @@ def test_every_search_space_builds_a_valid_controller_at_its_bounds(name):
         build_kwargs(cls, cls.search_space, {"nope": 1.0})
 
 
-def test_the_tuning_distribution_lies_inside_the_training_box_and_the_holdout_outside():
+def test_the_tuning_episodes_are_the_one_distribution_and_no_benchmark_split_replays_them():
+    from ballbeam_gym.lab.distribution import draw_episodes
+
     episodes = tuning_episodes()
     assert episodes == tuning_episodes() and len(episodes) == 40
-    box = TRAINING_BOX
-    for e in episodes:
-        for k, v in zip(("x1", "x2", "x3", "x4"), e.x0, strict=True):
-            assert box[k][0] <= v <= box[k][1]
-        assert box["ball_mass"][0] <= e.ball["mass"] <= box["ball_mass"][1]
-        assert box["target"][0] <= e.target <= box["target"][1]
-    tuning = {(e.x0, e.target) for e in episodes}
-    assert not tuning & {(e.x0, e.target) for e in get_suite("holdout").episodes}
+    drawn = draw_episodes(40, seed=TUNING_SEED)
+    assert [(e.x0, e.ball, e.target, e.disturbance) for e in episodes] == [
+        (e.x0, e.ball, e.target, e.disturbance) for e in drawn
+    ]
+    tuning = {(e.x0, repr(e.target)) for e in episodes}
+    for suite in ("validation", "test", "stress", "holdout"):
+        assert not tuning & {(e.x0, repr(e.target)) for e in get_suite(suite).episodes}, suite
 
 
-def test_objective_puts_success_first():
-    good = {"success": True, "iae": 0.2, "time_on_stop_s": 0.0, "voltage_tv_per_s": 40.0}
-    fails = {**good, "success": False, "iae": 0.01}
+def test_the_objective_is_the_mean_cost_every_policy_is_scored_by():
+    good = {
+        "iae": 0.08, "time_on_stop_s": 0.0, "voltage_tv_per_s": 40.0, "terminated": False,
+        "duration_s": 20.0,
+    }  # fmt: skip
+    fails = {**good, "iae": 0.01, "terminated": True, "duration_s": 5.0}  # the ball lost at 5 s
     assert objective([good] * 40) < objective([good] * 39 + [fails])
-    assert objective([good]) == pytest.approx(10 * 0.2 + 0.01 * 40)
+    assert objective([good, fails]) == pytest.approx(
+        (episode_cost(good, 20.0) + episode_cost(fails, 20.0)) / 2
+    )
+    assert objective([good]) == pytest.approx(episode_cost(good, 20.0))
 
 
 def _short_study(storage, seed, trials, name="smc"):

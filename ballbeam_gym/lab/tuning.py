@@ -1,19 +1,17 @@
 """Equal-budget tuning of the classical controllers on Optuna: fair baselines for the scorecard.
 
 A study tunes one controller's search space (its ``search_space``, :mod:`ballbeam_gym.space`) on
-the **tuning distribution**: episodes drawn from the box the shipped agents trained on
-(:data:`~ballbeam_gym.lab.suites.TRAINING_BOX`; x(0), ball, setpoint, and a force pulse of up to
-0.04 N in half the episodes), 20 s each, generator seed :data:`TUNING_SEED`. Every holdout
-episode lies outside that box (:mod:`ballbeam_gym.lab.suites`), so the two are disjoint.
+the **one training and tuning distribution** (:mod:`ballbeam_gym.lab.distribution`): the episodes
+the agents train on, drawn by that very env (the rig model in every episode, noise in half, 0-3
+samples of delay, the motor off Table I, the power-consistent plant in a fifth, force pulses,
+constant and time-varying setpoints), 20 s each, generator seed :data:`TUNING_SEED`, on
+``BallBeam-v1``'s observation. The benchmark's ``validation``, ``test`` and ``stress`` suites move
+their episodes outside that distribution (:mod:`ballbeam_gym.lab.suites`).
 
-**Objective** (lower is better; success first, then accuracy, smoothness and the stops), over a
-trial's episodes:
-
-``J = 100 (1 - success rate) + 10 mean(IAE / m s) + 10 mean(time on stops / s)
-+ 0.01 mean(voltage total variation / (V/s))``
-
-so that one failed episode in 40 (2.5) outweighs any IAE difference the designs show (0.2-0.5 m s,
-2-5), 0.1 s on a stop costs 1 and 40 V/s of chatter 0.4.
+**Objective** (lower is better): the mean over a trial's episodes of protocol v2's cost J
+(:func:`ballbeam_gym.lab.cost.episode_cost`, metres: the mean tracking error, the voltage's total
+variation, the time on the stops and a lost ball charged as the beam's length for the rest of the
+episode), the same cost every policy is scored by.
 
 **Search**: Optuna's TPE sampler, seeded (with ``seed + the trials already in the study``, so a
 resumed study does not replay its first proposals); a trial's 40 episodes run in 4 batches of 10, each batch
@@ -58,14 +56,16 @@ import numpy as np
 
 from .executors import Executor, SerialExecutor
 from .runner import run_episodes
-from .suites import TRAINING_BOX, Episode
+from .suites import Episode
 
 __all__ = [
     "BATCHES",
     "BUDGET_EPISODE_SECONDS",
     "EPISODES_PER_TRIAL",
+    "OBJECTIVE",
     "TUNING_SEED",
     "controller_space",
+    "convergence",
     "make_storage",
     "objective",
     "open_study",
@@ -77,7 +77,7 @@ __all__ = [
 ]
 
 #: Seed of the tuning distribution's draw (the holdout suite's is 20261013, the tracking's 20261014).
-TUNING_SEED = 20261015
+TUNING_SEED = 20261217
 #: Episodes per trial and the batches they are reported in (for pruning).
 EPISODES_PER_TRIAL = 40
 BATCHES = 4
@@ -85,14 +85,14 @@ BATCHES = 4
 #: of 20 s), the env-seconds of the shipped PPO's training (2 M steps of 20 ms); SAC and TD3
 #: trained on 6000 env-seconds (300 k steps of 20 ms).
 BUDGET_EPISODE_SECONDS = 40_000.0
-#: Objective weights: failure rate, mean IAE (m s), mean time on stops (s), mean voltage TV (V/s).
-WEIGHTS = (100.0, 10.0, 10.0, 0.01)
+#: The objective's version: protocol v2's cost J (its weights are :mod:`ballbeam_gym.lab.cost`'s).
+OBJECTIVE = "cost J v2"
 
 
 def tuning_episodes(
     n: int = EPISODES_PER_TRIAL, seed: int = TUNING_SEED, seconds: float = 20.0
 ) -> list[Episode]:
-    """The tuning distribution's first ``n`` episodes (every trial gets the same ones).
+    """The tuning episodes: the first ``n`` draws of the distribution (every trial gets the same).
 
     Args:
         n: episodes.
@@ -100,52 +100,59 @@ def tuning_episodes(
         seconds: each episode's length (s).
 
     Returns:
-        The episodes, inside :data:`~ballbeam_gym.lab.suites.TRAINING_BOX`.
+        The episodes (:func:`ballbeam_gym.lab.distribution.draw_episodes`).
     """
-    rng = np.random.default_rng(seed)
-    box = TRAINING_BOX
-    episodes = []
-    for i in range(n):
-        x = [float(rng.uniform(*box[k])) for k in ("x1", "x2", "x3", "x4")]
-        mass, radius = (
-            float(rng.uniform(*box["ball_mass"])),
-            float(rng.uniform(*box["ball_radius"])),
-        )
-        target = float(rng.uniform(*box["target"]))
-        pulse, start, duration, magnitude, sign = rng.random(5)
-        disturbance = None
-        if pulse < 0.5:
-            disturbance = {
-                "kind": "pulse",
-                "start": round(2.0 + 14.0 * float(start), 3),
-                "duration": round(0.05 + 0.15 * float(duration), 3),
-                "magnitude": round(
-                    box["pulse_magnitude"][1] * float(magnitude) * (1.0 if sign < 0.5 else -1.0), 6
-                ),
-            }
-        episodes.append(
-            Episode(
-                index=i,
-                x0=tuple(round(v, 6) for v in x),  # type: ignore[arg-type]
-                ball={"mass": round(mass, 6), "radius": round(radius, 7)},
-                target=round(target, 6),
-                disturbance=disturbance,
-                seed=3000 + i,
-                seconds=seconds,
-                tags=("tuning",),
-            )
-        )
-    return episodes
+    from .distribution import draw_episodes
+
+    return draw_episodes(n, seed=seed, seconds=seconds, tags=("tuning",))
 
 
-def objective(metrics: Sequence[Mapping[str, Any]]) -> float:
-    """The tuning objective J of a set of episodes (see the module docstring)."""
-    failure = 1.0 - float(np.mean([bool(m["success"]) for m in metrics]))
-    iae = float(np.mean([m["iae"] for m in metrics]))
-    stops = float(np.mean([m["time_on_stop_s"] for m in metrics]))
-    tv = float(np.mean([m["voltage_tv_per_s"] or 0.0 for m in metrics]))
-    w = WEIGHTS
-    return w[0] * failure + w[1] * iae + w[2] * stops + w[3] * tv
+def objective(metrics: Sequence[Mapping[str, Any]], seconds: float = 20.0) -> float:
+    """The tuning objective: the mean cost J of the episodes (m; see the module docstring)."""
+    from .cost import episode_cost
+
+    return float(np.mean([episode_cost(m, seconds) for m in metrics]))
+
+
+def _cost_weights() -> dict[str, float]:
+    from . import cost
+
+    return {"W_TV": cost.W_TV, "W_STOP": cost.W_STOP, "FAIL": cost.FAIL}
+
+
+def convergence(study: Any) -> dict[str, Any]:
+    """Whether a study's best value stopped improving: the best trial's place among the complete ones.
+
+    A study counts as converged when its best complete trial is not in the last quarter of its
+    complete trials (the issue's rule); otherwise the numbers say how far it was.
+
+    Returns:
+        ``{"complete", "best_position", "converged", "improvement_last_quarter"}``: how many
+        complete trials, the best one's 1-based place among them, the verdict, and by how much
+        the best value fell in the last quarter (0 when converged).
+    """
+    import optuna
+
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if not done:
+        return {
+            "complete": 0,
+            "best_position": None,
+            "converged": False,
+            "improvement_last_quarter": None,
+        }
+    values = [float(t.value) for t in done]
+    best_position = int(np.argmin(values)) + 1
+    quarter = max(1, len(done) // 4)
+    before = min(values[: len(done) - quarter]) if len(done) > quarter else math.inf
+    return {
+        "complete": len(done),
+        "best_position": best_position,
+        "converged": best_position <= len(done) - quarter,
+        "improvement_last_quarter": max(0.0, before - min(values))
+        if math.isfinite(before)
+        else None,
+    }
 
 
 def controller_space(name: str) -> tuple[type, tuple[Any, ...]]:
@@ -188,7 +195,7 @@ def _evaluate(
     cls, space = controller_space(name)
     controller = cls(**fixed, **build_kwargs(cls, space, values))
     episodes = tuning_episodes(first + count, seconds=seconds)[first:]
-    return [r.metrics for r in run_episodes(controller, episodes)]
+    return [r.metrics for r in run_episodes(controller, episodes, env_kwargs={"observation": "v1"})]
 
 
 @contextlib.contextmanager
@@ -272,7 +279,8 @@ def study_identity(
                 "batches": batches,
                 "episode_seconds": seconds,
                 "tuning_seed": TUNING_SEED,
-                "objective_weights": list(WEIGHTS),
+                "objective": OBJECTIVE,
+                "cost_weights": _cost_weights(),
             },
             default=list,
         )
@@ -478,7 +486,7 @@ def tune(
                 for t, metrics in zip(alive, executor.map(_evaluate, tasks), strict=True):
                     seen[t.number] += metrics
                     t.set_user_attr("episode_seconds", len(seen[t.number]) * seconds)
-                    t.report(objective(seen[t.number]), step)
+                    t.report(objective(seen[t.number], seconds), step)
                 survivors = []
                 for t in alive:
                     if step < batches - 1 and t.should_prune():
@@ -492,7 +500,7 @@ def tune(
                     study.tell(t, state=optuna.trial.TrialState.FAIL)
             raise
         for t in alive:
-            value = objective(seen[t.number])
+            value = objective(seen[t.number], seconds)
             study.tell(t, value if math.isfinite(value) else float("inf"))
         if progress is not None:
             for t in group:

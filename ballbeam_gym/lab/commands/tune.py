@@ -40,6 +40,7 @@ from ballbeam_gym.lab.tuning import (
     TUNING_SEED,
     check_options,
     controller_space,
+    convergence,
     objective,
     run_design,
     tune,
@@ -214,7 +215,18 @@ def main(argv: list[str] | None = None) -> int:
         print("no complete trial yet" + ("; nothing exported" if export else ""))
         return 1 if export else 0
     best = study.best_trial
-    print(f"best: trial {best.number}, J = {best.value:.4f}, {best.params}")
+    converged = convergence(study)
+    print(f"best: trial {best.number}, mean J = {1e3 * best.value:.3f} mm, {best.params}")
+    print(
+        f"convergence: the best is complete trial {converged['best_position']} of "
+        f"{converged['complete']}: "
+        + (
+            "converged (not in the last quarter)"
+            if converged["converged"]
+            else f"not converged (it improved by {1e3 * (converged['improvement_last_quarter'] or 0):.3f} "
+            "mm in the last quarter)"
+        )
+    )
     if export is None:
         return 0
     from ballbeam_gym.space import build_kwargs
@@ -229,12 +241,12 @@ def main(argv: list[str] | None = None) -> int:
         # The same check for the new configuration, the default design and the one it replaces.
         checks["new"] = best.value
         checks["default"] = objective(
-            run_design(name, fixed, args.episodes, args.seconds, executor)
+            run_design(name, fixed, args.episodes, args.seconds, executor), args.seconds
         )
         if export.exists():
             old_params = fmt.params(export)
             checks["replaced"] = objective(
-                run_design(name, old_params, args.episodes, args.seconds, executor)
+                run_design(name, old_params, args.episodes, args.seconds, executor), args.seconds
             )
         worse = {k: v for k, v in checks.items() if k != "new" and v < best.value}
         print(", ".join(f"J {k} {v:.4f}" for k, v in checks.items()))
@@ -261,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
         "episode_seconds": args.seconds,
         "tuning_seed": TUNING_SEED,
         "sampler_seed": args.seed,
-        "objective": "ballbeam_gym.lab.tuning.objective",
+        "objective": "ballbeam_gym.lab.tuning.objective (mean cost J, m)",
+        "convergence": converged,
         "export_checks": checks,
         "commands": study.user_attrs.get("commands", []),
         "exported_by": command_line(argv, "ballbeam-tune"),
