@@ -9,9 +9,13 @@ Compilation takes a few seconds once per process, on first use.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
-from typing import Any
+import statistics
+import time
+from collections import deque
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -19,8 +23,9 @@ from numba.extending import overload, register_jitable
 
 from . import _xp, dynamics, fuzzy, integrator, transition
 from .params import Coefficients
+from .threads import kernel_threads
 
-__all__ = ["PARALLEL_MIN_ROWS", "integrate_scalar", "step_rows"]
+__all__ = ["PARALLEL_MIN_ROWS", "Kernels", "StepKernel", "integrate_scalar", "kernels"]
 
 
 def _register() -> None:
@@ -47,8 +52,25 @@ def _register() -> None:
     overload(_xp.sign)(sign_impl)
     for module in (dynamics, fuzzy, integrator, transition):
         for _, func in inspect.getmembers(module, inspect.isfunction):
-            if func.__module__ == module.__name__:
+            if func.__module__ != module.__name__:
+                continue
+            if next(iter(inspect.signature(func).parameters), None) == "model":
+                _register_preferring_literals(func)
+            else:
                 register_jitable(func)
+
+
+def _register_preferring_literals(func: Any) -> None:
+    """Register ``func`` as jit-able, typed with literal arguments where the caller has them.
+
+    The integrator's functions take the model code first; called with a constant code they are
+    compiled for that model alone (see :func:`_kernel_source`).
+    """
+
+    def typer(*args: Any, **kwargs: Any) -> Any:
+        return func
+
+    overload(func, prefer_literal=True, strict=False)(typer)
 
 
 _register()
@@ -58,59 +80,62 @@ integrate_scalar = numba.njit(integrator.integrate)
 
 
 @register_jitable
-def _row_coefficients(c: Coefficients, i: int) -> Coefficients:  # pragma: no cover - compiled
-    """Row i of coefficients held as arrays, one value per row."""
+def _row_coefficients(c: np.ndarray, i: int) -> Coefficients:  # pragma: no cover - compiled
+    """Row i of the coefficients held as a table ``(13, n)``, one column per row."""
     return Coefficients(
-        c.A[i], c.J0[i], c.m_B[i], c.C[i], c.D[i], c.E[i], c.F[i], c.G[i], c.g[i], c.l[i],
-        c.l_over_d[i], c.inv_m_eff[i], c.J_m_n2[i],
+        c[0, i], c[1, i], c[2, i], c[3, i], c[4, i], c[5, i], c[6, i], c[7, i], c[8, i], c[9, i],
+        c[10, i], c[11, i], c[12, i],
     )  # fmt: skip
 
 
-def _step_rows(
-    model: np.ndarray,
-    x: np.ndarray,
-    u: np.ndarray,
-    tick: np.ndarray,
-    n_ticks: int,
-    start: np.ndarray,
-    end: np.ndarray,
-    force: np.ndarray,
-    c: Coefficients,
-    omega: float,
-    h: float,
-    x3_stop: float,
-    target: np.ndarray,
-    horizon_ticks: int,
-    l: float,  # noqa: E741
-    u_max: float,
-    w: tuple[float, float, float, float, float, float],
-    low: np.ndarray,
-    high: np.ndarray,
-    obs: np.ndarray,
-    rewards: np.ndarray,
-    flags: np.ndarray,
-    applied: np.ndarray,
-    reason: np.ndarray,
-    t: np.ndarray,
-) -> None:  # pragma: no cover - compiled
-    """One control period of every row, in place: the vector env's step on Numba.
+def _kernel_source(code: int | None) -> tuple[Any, Any]:
+    """The jit-able row bodies of the vector env's kernels, for model ``code`` or for any model.
 
-    Row i clips its voltage ``u[i]`` to the supply (the applied voltage goes to ``applied[i]``),
-    runs :func:`~ballbeam_gym.integrator.integrate` of model ``model[i]`` on ``x[:, i]`` (shape
-    ``(4, n)``) with ``tick[i]``, the disturbance ``(start[i], end[i], force[i])`` and the i-th
-    entry of every field of ``c``, advances ``tick[i]`` (its time to ``t[i]``), then writes the
-    row's observation, reward, flags (``terminated, truncated, on_stop, non_finite, clipped, done``)
-    and termination code (``reason[i]``: 0, 1 ball off the beam, 2 non-finite) by
-    :func:`~ballbeam_gym.transition.step_outcome` and :func:`~ballbeam_gym.transition.observation`.
-    A row whose state turns non-finite keeps its last finite state and terminates, as in the env.
+    With a ``code``, every row is integrated by :func:`~ballbeam_gym.integrator.integrate` called
+    with that constant: Numba types it as a literal, the model functions are registered to prefer
+    literals (see :func:`_register`), and LLVM then drops the other models' branches from every RK4
+    stage and inlines the model's equations (the caller guarantees that every row has that model).
+    With ``None``, each row's model is read at run time. Both compute the same operations in the
+    same order, so the results are identical; only the speed differs.
     """
-    for i in numba.prange(x.shape[1]):
-        ci = _row_coefficients(c, i)
+    if code is None:
+
+        @register_jitable
+        def integrate_row(
+            model: int, x1: float, x2: float, x3: float, x4: float, u: float, tick: int,
+            n_ticks: int, disturbance: Any, c: Coefficients, omega: float, h: float,
+            x3_stop: float,
+        ) -> tuple[float, float, float, float, int]:  # pragma: no cover - compiled
+            return integrator.integrate(
+                model, x1, x2, x3, x4, u, tick, n_ticks, disturbance, c, omega, h, x3_stop, None
+            )  # fmt: skip
+
+    else:
+
+        @register_jitable
+        def integrate_row(
+            model: int, x1: float, x2: float, x3: float, x4: float, u: float, tick: int,
+            n_ticks: int, disturbance: Any, c: Coefficients, omega: float, h: float,
+            x3_stop: float,
+        ) -> tuple[float, float, float, float, int]:  # pragma: no cover - compiled
+            return integrator.integrate(
+                code, x1, x2, x3, x4, u, tick, n_ticks, disturbance, c, omega, h, x3_stop, None
+            )  # fmt: skip
+
+    @register_jitable
+    def step_row(
+        i: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray, n_ticks: int,
+        start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray, omega: float,
+        h: float, x3_stop: float, target: np.ndarray, horizon_ticks: int, l: float,  # noqa: E741
+        u_max: float, w: tuple[float, float, float, float, float, float], low: np.ndarray,
+        high: np.ndarray, obs: np.ndarray, rewards: np.ndarray, flags: np.ndarray,
+        applied: np.ndarray, reason: np.ndarray, t: np.ndarray,
+    ) -> None:  # pragma: no cover - compiled
         ui = min(max(u[i], -u_max), u_max)
         applied[i] = ui
-        x1, x2, x3, x4, stop_ticks = integrator.integrate(
-            model[i], x[0, i], x[1, i], x[2, i], x[3, i], ui, tick[i], n_ticks,
-            (start[i], end[i], force[i]), ci, omega, h, x3_stop, None,
+        x1, x2, x3, x4, stop_ticks = integrate_row(
+            model[i], x[0, i], x[1, i], x[2, i], x[3, i], ui, tick[i], n_ticks, (start[i], end[i], force[i]),
+            _row_coefficients(c, i), omega, h, x3_stop,
         )  # fmt: skip
         tick[i] += n_ticks
         t[i] = tick[i] * h
@@ -142,51 +167,170 @@ def _step_rows(
         for k in range(5):
             obs[i, k] = o[k]
 
-
-#: The vector env's step on one thread; small batches, where waking threads costs more than it saves.
-step_rows_serial = numba.njit(_step_rows)
-#: The vector env's step with the rows spread over the CPU's cores (Numba's ``prange``).
-step_rows_parallel = numba.njit(parallel=True)(_step_rows)
-#: Batches of at least this many rows use :data:`step_rows_parallel`.
-PARALLEL_MIN_ROWS = 512
+    return integrate_row, step_row
 
 
-def step_rows(*args: Any) -> None:
-    """:func:`_step_rows` on one thread or on all cores, by the number of rows."""
-    kernel = step_rows_parallel if args[1].shape[1] >= PARALLEL_MIN_ROWS else step_rows_serial
-    kernel(*args)
+class Kernels(NamedTuple):
+    """The compiled kernels of one model (see :func:`kernels`).
 
-
-def _integrate_rows(
-    model: np.ndarray,
-    x: np.ndarray,
-    u: np.ndarray,
-    tick: np.ndarray,
-    n_ticks: int,
-    start: np.ndarray,
-    end: np.ndarray,
-    force: np.ndarray,
-    c: Coefficients,
-    omega: float,
-    h: float,
-    x3_stop: float,
-) -> None:  # pragma: no cover - compiled
-    """Only the integration of :func:`_step_rows`: the benchmark's bare compiled RK4 loop.
-
-    No observations, rewards, flags or resets; the reference the vector env is measured against.
+    ``step_serial(*args)`` and ``step_parallel(threads, *args)`` take the arguments of the vector
+    env's step, ``(model, x, u, tick, n_ticks, start, end, force, c, omega, h, x3_stop, target,
+    horizon_ticks, l, u_max, w, low, high, obs, rewards, flags, applied, reason, t)``: row i clips
+    its voltage ``u[i]`` to the supply (the applied voltage goes to ``applied[i]``), runs
+    :func:`~ballbeam_gym.integrator.integrate` of model ``model[i]`` on ``x[:, i]`` (shape
+    ``(4, n)``) with ``tick[i]``, the disturbance ``(start[i], end[i], force[i])`` and column i of
+    the coefficient table ``c`` (``(13, n)``, the fields of
+    :class:`~ballbeam_gym.params.Coefficients` in order), advances ``tick[i]`` (its time to
+    ``t[i]``), then writes the row's observation, reward, flags (``terminated, truncated, on_stop,
+    non_finite, clipped, done``) and termination code (``reason[i]``: 0, 1 ball off the beam, 2
+    non-finite) by :func:`~ballbeam_gym.transition.step_outcome` and
+    :func:`~ballbeam_gym.transition.observation`. A row whose state turns non-finite keeps its last
+    finite state and terminates, as in the env. ``integrate_parallel(threads, model, x, u, tick,
+    n_ticks, start, end, force, c, omega, h, x3_stop)`` is the integration alone, the benchmark's
+    bare compiled loop.
     """
-    for i in numba.prange(x.shape[1]):
-        ci = _row_coefficients(c, i)
-        x1, x2, x3, x4, _ = integrator.integrate(
-            model[i], x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
-            (start[i], end[i], force[i]), ci, omega, h, x3_stop, None,
-        )  # fmt: skip
-        x[0, i] = x1
-        x[1, i] = x2
-        x[2, i] = x3
-        x[3, i] = x4
-        tick[i] += n_ticks
+
+    step_serial: Any
+    step_parallel: Any
+    integrate_parallel: Any
 
 
-#: :func:`_integrate_rows` on all cores.
-integrate_rows = numba.njit(parallel=True)(_integrate_rows)
+@functools.cache
+def kernels(code: int | None) -> Kernels:
+    """The compiled kernels for rows that all have model ``code``, or (``None``) any models.
+
+    Built once per process and code; Numba compiles each kernel on its first call, a few seconds.
+    """
+    integrate_row, step_row = _kernel_source(code)
+
+    # The arguments are spelled out: a parallel loop cannot take them as one tuple.
+    def step_serial(
+        model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray, n_ticks: int,
+        start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray, omega: float,
+        h: float, x3_stop: float, target: np.ndarray, horizon_ticks: int, l: float,  # noqa: E741
+        u_max: float, w: tuple[float, ...], low: np.ndarray, high: np.ndarray, obs: np.ndarray,
+        rewards: np.ndarray, flags: np.ndarray, applied: np.ndarray, reason: np.ndarray,
+        t: np.ndarray,
+    ) -> None:  # pragma: no cover - compiled
+        for i in range(x.shape[1]):
+            step_row(
+                i, model, x, u, tick, n_ticks, start, end, force, c, omega, h, x3_stop, target,
+                horizon_ticks, l, u_max, w, low, high, obs, rewards, flags, applied, reason, t,
+            )  # fmt: skip
+
+    def step_parallel(
+        threads: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray,
+        n_ticks: int, start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray,
+        omega: float, h: float, x3_stop: float, target: np.ndarray, horizon_ticks: int,
+        l: float, u_max: float, w: tuple[float, ...], low: np.ndarray,  # noqa: E741
+        high: np.ndarray, obs: np.ndarray, rewards: np.ndarray, flags: np.ndarray,
+        applied: np.ndarray, reason: np.ndarray, t: np.ndarray,
+    ) -> None:  # pragma: no cover - compiled
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        for i in numba.prange(x.shape[1]):
+            step_row(
+                i, model, x, u, tick, n_ticks, start, end, force, c, omega, h, x3_stop, target,
+                horizon_ticks, l, u_max, w, low, high, obs, rewards, flags, applied, reason, t,
+            )  # fmt: skip
+        numba.set_num_threads(previous)
+
+    def integrate_parallel(
+        threads: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray,
+        n_ticks: int, start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray,
+        omega: float, h: float, x3_stop: float,
+    ) -> None:  # pragma: no cover - compiled
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        for i in numba.prange(x.shape[1]):
+            x1, x2, x3, x4, _ = integrate_row(
+                model[i], x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
+                (start[i], end[i], force[i]), _row_coefficients(c, i), omega, h, x3_stop,
+            )  # fmt: skip
+            x[0, i] = x1
+            x[1, i] = x2
+            x[2, i] = x3
+            x[3, i] = x4
+            tick[i] += n_ticks
+        numba.set_num_threads(previous)
+
+    return Kernels(
+        numba.njit(step_serial),
+        numba.njit(parallel=True)(step_parallel),
+        numba.njit(parallel=True)(integrate_parallel),
+    )
+
+
+#: Batches of fewer rows always run on one thread: waking threads costs more than they save.
+PARALLEL_MIN_ROWS = 512
+#: Timings kept per thread count; the choice compares their medians.
+_SAMPLES = 5
+#: Every this many steps the thread count not in use is timed once more, so that the choice follows
+#: the machine's load.
+_PROBE_EVERY = 128
+
+
+class StepKernel:
+    """The vector env's step on Numba, on the thread count that is fastest on this machine now.
+
+    A step whose rows all have the env's model runs the kernels compiled for that model; a step
+    with rows of other models (per-row models, ``model_mix``, a ``model`` reset option) runs the
+    kernels that read each row's model. Each is compiled on first use.
+
+    With ``threads=None``, batches of at least :data:`PARALLEL_MIN_ROWS` rows time both one
+    thread and :func:`~ballbeam_gym.threads.kernel_threads` threads: the first steps alternate
+    between them until each has :data:`_SAMPLES` timings, then the count with the lower median
+    runs, and every :data:`_PROBE_EVERY` steps the other one runs once to refresh its timings. On
+    an idle machine all the cores win; when other processes hold the cores (a learner's threads, a
+    second experiment, vector-env workers), one thread wins, because a parallel step waits at its
+    end for a thread the scheduler has put aside. The timing is a ``perf_counter`` around the call;
+    the results are the same on any thread count.
+
+    Args:
+        model: the env's model code.
+        rows: the env's rows.
+        threads: ``None`` to choose as above, or a fixed count (1: the serial kernel).
+
+    Attributes:
+        choices: the thread counts it chooses from.
+        threads: the thread count of the last step.
+    """
+
+    def __init__(self, model: int, rows: int, threads: int | None) -> None:
+        self._model = model
+        most = min(kernel_threads(), numba.config.NUMBA_NUM_THREADS)
+        if threads is not None:
+            self.choices: tuple[int, ...] = (threads,)
+        elif rows < PARALLEL_MIN_ROWS or most == 1:
+            self.choices = (1,)
+        else:
+            self.choices = (1, most)
+        self._timings: dict[int, deque[float]] = {k: deque(maxlen=_SAMPLES) for k in self.choices}
+        self._calls = 0
+        self.threads = self.choices[0]
+
+    def _next(self) -> int:
+        """The thread count of the next step."""
+        self._calls += 1
+        fewest = min(self.choices, key=lambda k: len(self._timings[k]))
+        if len(self._timings[fewest]) < _SAMPLES:
+            return fewest
+        best = min(self.choices, key=lambda k: statistics.median(self._timings[k]))
+        if self._calls % _PROBE_EVERY == 0:
+            return next(k for k in self.choices if k != best)
+        return best
+
+    def __call__(self, *args: Any) -> None:
+        """One step of every row in place (the arguments of :class:`Kernels`' ``step_serial``)."""
+        compiled = kernels(None if (args[0] != self._model).any() else self._model)
+        if len(self.choices) == 1:
+            threads = self.choices[0]
+        else:
+            threads = self.threads = self._next()
+        start = time.perf_counter()
+        if threads == 1:
+            compiled.step_serial(*args)
+        else:
+            compiled.step_parallel(threads, *args)
+        if len(self.choices) > 1:
+            self._timings[threads].append(time.perf_counter() - start)

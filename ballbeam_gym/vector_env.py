@@ -51,6 +51,28 @@ def _is_per_env(name: str, value: Any, n: int) -> bool:
     return False
 
 
+def _check_threads(threads: Any, backend: str) -> int | None:
+    """``threads`` as an int (or None) if the backend's kernels can run on that many threads."""
+    if threads is None:
+        return None
+    if backend == "numba":
+        import numba
+
+        most, source = numba.config.NUMBA_NUM_THREADS, "NUMBA_NUM_THREADS"
+    else:
+        most, source = 1, "the NumPy backend runs on one"
+    if (
+        isinstance(threads, (int, np.integer))
+        and not isinstance(threads, (bool, np.bool_))
+        and 1 <= threads <= most
+    ):
+        return int(threads)
+    raise ValueError(
+        f"threads must be None (chosen by the machine's load) or an integer in [1, {most}] "
+        f"({source}), got {threads!r}"
+    )
+
+
 def _split(settings: Mapping[str, Any], n: int) -> list[dict[str, Any]] | None:
     """One dict of settings per env where any setting is per-env, else ``None``."""
     per_env = [k for k, v in settings.items() if k in _PER_ENV_KWARGS and _is_per_env(k, v, n)]
@@ -83,6 +105,10 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
     Args:
         num_envs: number of rows.
         autoreset_mode: an :class:`gymnasium.vector.AutoresetMode` or its value.
+        threads: threads of the Numba kernel: ``None`` (default) times one thread against
+            :func:`~ballbeam_gym.threads.kernel_threads` threads as it steps and runs the faster
+            (batches under 512 rows: one thread); an integer fixes the count. The results are the
+            same on any count. See :class:`ballbeam_gym._numba.StepKernel` and docs/performance.md.
         **kwargs: the arguments of :class:`~ballbeam_gym.env.BallBeamEnv` (``render_mode`` only
             ``"rgb_array"``). ``uncertainty`` is called with arrays and runs on the NumPy backend.
 
@@ -125,6 +151,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         episode_seconds: float = 20.0,
         reward_weights: RewardWeights | Mapping[str, float] | None = None,
         backend: str = "auto",
+        threads: int | None = None,
         render_mode: str | None = None,
     ) -> None:
         if (
@@ -152,11 +179,12 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         self.backend = resolve_backend(backend)
         if uncertainty is not None:
             self.backend = "python"
+        threads = _check_threads(threads, self.backend)
         self._kernel: Any = None
         if self.backend == "numba":
-            from ._numba import step_rows
+            from ._numba import StepKernel
 
-            self._kernel = step_rows
+            self._kernel = StepKernel(self._model, n, threads)
 
         settings = dict(
             case=case, x0=x0, ball=ball, target=target, disturbance=disturbance,
@@ -190,7 +218,10 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         self._dist_end = np.zeros(n, dtype=np.int64)
         self._dist_force = np.zeros(n, dtype=np.float64)
         base = self.params.coefficients()
-        self._c = Coefficients(*(np.full(n, float(v)) for v in base))
+        # One column per row; the fields of Coefficients are views of its rows, so the NumPy path
+        # and the compiled kernel (which takes the table) see the same numbers.
+        self._c_table = np.repeat(np.array(base, dtype=np.float64)[:, None], n, axis=1)
+        self._c = Coefficients(*self._c_table)
         self._scenarios: list[Scenario | None] = [None] * n
         self._row_plant: list[Any] = [(self.params, self.params.ball)] * n  # what _c holds
         self._case = np.zeros(n, dtype=np.int64)
@@ -208,6 +239,11 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
     def t(self) -> np.ndarray:
         """Simulated time since each row's reset (s)."""
         return self._tick * DT_INTERNAL
+
+    @property
+    def threads(self) -> int:
+        """The threads of the compiled kernel's last step (1 on the NumPy backend)."""
+        return 1 if self._kernel is None else self._kernel.threads
 
     @property
     def state(self) -> np.ndarray:
@@ -418,7 +454,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
             reason = np.empty(n, dtype=np.int64)
             self._kernel(
                 self._models, x, u, self._tick, self.frame_skip, self._dist_start, self._dist_end,
-                self._dist_force, c, self.omega, DT_INTERNAL, p.x3_stop, self._target,
+                self._dist_force, self._c_table, self.omega, DT_INTERNAL, p.x3_stop, self._target,
                 self._horizon_ticks, p.l, p.u_max, self._w, self._obs_low, self._obs_high,
                 obs, rewards, flags, applied, reason, self._t,
             )  # fmt: skip
