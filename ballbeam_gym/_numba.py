@@ -79,7 +79,7 @@ _register()
 integrate_scalar = numba.njit(integrator.integrate)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def _row_coefficients(c: np.ndarray, i: int) -> Coefficients:  # pragma: no cover - compiled
     """Row i of the coefficients held as a table ``(13, n)``, one column per row."""
     return Coefficients(
@@ -89,7 +89,7 @@ def _row_coefficients(c: np.ndarray, i: int) -> Coefficients:  # pragma: no cove
 
 
 def _kernel_source(code: int | None) -> tuple[Any, Any]:
-    """The jit-able row bodies of the vector env's kernels, for model ``code`` or for any model.
+    """The vector env's kernels (Python functions for Numba), for model ``code`` or for any model.
 
     With a ``code``, every row is integrated by :func:`~ballbeam_gym.integrator.integrate` called
     with that constant: Numba types it as a literal, the model functions are registered to prefer
@@ -100,7 +100,7 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
     """
     if code is None:
 
-        @register_jitable
+        @register_jitable(inline="always")
         def integrate_row(
             model: int, x1: float, x2: float, x3: float, x4: float, u: float, tick: int,
             n_ticks: int, disturbance: Any, c: Coefficients, omega: float, h: float,
@@ -112,7 +112,7 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
 
     else:
 
-        @register_jitable
+        @register_jitable(inline="always")
         def integrate_row(
             model: int, x1: float, x2: float, x3: float, x4: float, u: float, tick: int,
             n_ticks: int, disturbance: Any, c: Coefficients, omega: float, h: float,
@@ -122,61 +122,83 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
                 code, x1, x2, x3, x4, u, tick, n_ticks, disturbance, c, omega, h, x3_stop, None
             )  # fmt: skip
 
-    @register_jitable
-    def step_row(
-        i: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray, n_ticks: int,
-        start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray, omega: float,
-        h: float, x3_stop: float, target: np.ndarray, horizon_ticks: int, l: float,  # noqa: E741
-        u_max: float, w: tuple[float, float, float, float, float, float], low: np.ndarray,
+    def step_rows(
+        threads: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray,
+        n_ticks: int, start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray,
+        omega: float, h: float, x3_stop: float, target: np.ndarray, horizon_ticks: int,
+        l: float, u_max: float, w: tuple[float, ...], low: np.ndarray,  # noqa: E741
         high: np.ndarray, obs: np.ndarray, rewards: np.ndarray, flags: np.ndarray,
         applied: np.ndarray, reason: np.ndarray, t: np.ndarray,
     ) -> None:  # pragma: no cover - compiled
-        ui = min(max(u[i], -u_max), u_max)
-        applied[i] = ui
-        x1, x2, x3, x4, stop_ticks = integrate_row(
-            model[i], x[0, i], x[1, i], x[2, i], x[3, i], ui, tick[i], n_ticks, (start[i], end[i], force[i]),
-            _row_coefficients(c, i), omega, h, x3_stop,
-        )  # fmt: skip
-        tick[i] += n_ticks
-        t[i] = tick[i] * h
-        if math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3) and math.isfinite(x4):
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        for i in numba.prange(x.shape[1]):  # a plain range where compiled without parallel=True
+            ui = min(max(u[i], -u_max), u_max)
+            applied[i] = ui
+            x1, x2, x3, x4, stop_ticks = integrate_row(
+                model[i], x[0, i], x[1, i], x[2, i], x[3, i], ui, tick[i], n_ticks,
+                (start[i], end[i], force[i]), _row_coefficients(c, i), omega, h, x3_stop,
+            )  # fmt: skip
+            tick[i] += n_ticks
+            t[i] = tick[i] * h
+            if math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3) and math.isfinite(x4):
+                x[0, i] = x1
+                x[1, i] = x2
+                x[2, i] = x3
+                x[3, i] = x4
+                r, terminated, truncated, on_stop = transition.step_outcome(
+                    x1, stop_ticks / n_ticks, target[i], ui, tick[i], horizon_ticks, l, u_max, w
+                )
+                flags[3, i] = False
+                reason[i] = 1 if terminated else 0
+            else:
+                x1, x2, x3, x4 = x[0, i], x[1, i], x[2, i], x[3, i]
+                r, terminated, truncated, on_stop = -w[5], True, False, stop_ticks > 0
+                flags[3, i] = True
+                reason[i] = 2
+            rewards[i] = r
+            flags[0, i] = terminated
+            flags[1, i] = truncated
+            flags[2, i] = on_stop
+            flags[5, i] = terminated or truncated
+            flags[4, i] = not (
+                low[0] <= x1 <= high[0] and low[1] <= x2 <= high[1] and low[2] <= x3 <= high[2]
+                and low[3] <= x4 <= high[3]
+            )  # fmt: skip
+            o = transition.observation(x1, x2, x3, x4, target[i], low, high)
+            for k in range(5):
+                obs[i, k] = o[k]
+        numba.set_num_threads(previous)
+
+    def integrate_rows(
+        threads: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray,
+        n_ticks: int, start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray,
+        omega: float, h: float, x3_stop: float,
+    ) -> None:  # pragma: no cover - compiled
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        for i in numba.prange(x.shape[1]):
+            x1, x2, x3, x4, _ = integrate_row(
+                model[i], x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
+                (start[i], end[i], force[i]), _row_coefficients(c, i), omega, h, x3_stop,
+            )  # fmt: skip
             x[0, i] = x1
             x[1, i] = x2
             x[2, i] = x3
             x[3, i] = x4
-            r, terminated, truncated, on_stop = transition.step_outcome(
-                x1, stop_ticks / n_ticks, target[i], ui, tick[i], horizon_ticks, l, u_max, w
-            )
-            flags[3, i] = False
-            reason[i] = 1 if terminated else 0
-        else:
-            x1, x2, x3, x4 = x[0, i], x[1, i], x[2, i], x[3, i]
-            r, terminated, truncated, on_stop = -w[5], True, False, stop_ticks > 0
-            flags[3, i] = True
-            reason[i] = 2
-        rewards[i] = r
-        flags[0, i] = terminated
-        flags[1, i] = truncated
-        flags[2, i] = on_stop
-        flags[5, i] = terminated or truncated
-        flags[4, i] = not (
-            low[0] <= x1 <= high[0] and low[1] <= x2 <= high[1] and low[2] <= x3 <= high[2]
-            and low[3] <= x4 <= high[3]
-        )  # fmt: skip
-        o = transition.observation(x1, x2, x3, x4, target[i], low, high)
-        for k in range(5):
-            obs[i, k] = o[k]
+            tick[i] += n_ticks
+        numba.set_num_threads(previous)
 
-    return integrate_row, step_row
+    return step_rows, integrate_rows
 
 
 class Kernels(NamedTuple):
     """The compiled kernels of one model (see :func:`kernels`).
 
-    ``step_serial(*args)`` and ``step_parallel(threads, *args)`` take the arguments of the vector
-    env's step, ``(model, x, u, tick, n_ticks, start, end, force, c, omega, h, x3_stop, target,
-    horizon_ticks, l, u_max, w, low, high, obs, rewards, flags, applied, reason, t)``: row i clips
-    its voltage ``u[i]`` to the supply (the applied voltage goes to ``applied[i]``), runs
+    ``step_serial`` and ``step_parallel`` take ``(threads, model, x, u, tick, n_ticks, start, end,
+    force, c, omega, h, x3_stop, target, horizon_ticks, l, u_max, w, low, high, obs, rewards,
+    flags, applied, reason, t)`` (``threads`` 1 for the serial one): row i clips its voltage
+    ``u[i]`` to the supply (the applied voltage goes to ``applied[i]``), runs
     :func:`~ballbeam_gym.integrator.integrate` of model ``model[i]`` on ``x[:, i]`` (shape
     ``(4, n)``) with ``tick[i]``, the disturbance ``(start[i], end[i], force[i])`` and column i of
     the coefficient table ``c`` (``(13, n)``, the fields of
@@ -200,64 +222,14 @@ def kernels(code: int | None) -> Kernels:
     """The compiled kernels for rows that all have model ``code``, or (``None``) any models.
 
     Built once per process and code; Numba compiles each kernel on its first call, a few seconds.
+    The serial and the parallel step are the same function, compiled without and with
+    ``parallel=True``.
     """
-    integrate_row, step_row = _kernel_source(code)
-
-    # The arguments are spelled out: a parallel loop cannot take them as one tuple.
-    def step_serial(
-        model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray, n_ticks: int,
-        start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray, omega: float,
-        h: float, x3_stop: float, target: np.ndarray, horizon_ticks: int, l: float,  # noqa: E741
-        u_max: float, w: tuple[float, ...], low: np.ndarray, high: np.ndarray, obs: np.ndarray,
-        rewards: np.ndarray, flags: np.ndarray, applied: np.ndarray, reason: np.ndarray,
-        t: np.ndarray,
-    ) -> None:  # pragma: no cover - compiled
-        for i in range(x.shape[1]):
-            step_row(
-                i, model, x, u, tick, n_ticks, start, end, force, c, omega, h, x3_stop, target,
-                horizon_ticks, l, u_max, w, low, high, obs, rewards, flags, applied, reason, t,
-            )  # fmt: skip
-
-    def step_parallel(
-        threads: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray,
-        n_ticks: int, start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray,
-        omega: float, h: float, x3_stop: float, target: np.ndarray, horizon_ticks: int,
-        l: float, u_max: float, w: tuple[float, ...], low: np.ndarray,  # noqa: E741
-        high: np.ndarray, obs: np.ndarray, rewards: np.ndarray, flags: np.ndarray,
-        applied: np.ndarray, reason: np.ndarray, t: np.ndarray,
-    ) -> None:  # pragma: no cover - compiled
-        previous = numba.get_num_threads()
-        numba.set_num_threads(threads)
-        for i in numba.prange(x.shape[1]):
-            step_row(
-                i, model, x, u, tick, n_ticks, start, end, force, c, omega, h, x3_stop, target,
-                horizon_ticks, l, u_max, w, low, high, obs, rewards, flags, applied, reason, t,
-            )  # fmt: skip
-        numba.set_num_threads(previous)
-
-    def integrate_parallel(
-        threads: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray,
-        n_ticks: int, start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray,
-        omega: float, h: float, x3_stop: float,
-    ) -> None:  # pragma: no cover - compiled
-        previous = numba.get_num_threads()
-        numba.set_num_threads(threads)
-        for i in numba.prange(x.shape[1]):
-            x1, x2, x3, x4, _ = integrate_row(
-                model[i], x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
-                (start[i], end[i], force[i]), _row_coefficients(c, i), omega, h, x3_stop,
-            )  # fmt: skip
-            x[0, i] = x1
-            x[1, i] = x2
-            x[2, i] = x3
-            x[3, i] = x4
-            tick[i] += n_ticks
-        numba.set_num_threads(previous)
-
+    step_rows, integrate_rows = _kernel_source(code)
     return Kernels(
-        numba.njit(step_serial),
-        numba.njit(parallel=True)(step_parallel),
-        numba.njit(parallel=True)(integrate_parallel),
+        numba.njit(step_rows),
+        numba.njit(parallel=True)(step_rows),
+        numba.njit(parallel=True)(integrate_rows),
     )
 
 
@@ -321,16 +293,13 @@ class StepKernel:
         return best
 
     def __call__(self, *args: Any) -> None:
-        """One step of every row in place (the arguments of :class:`Kernels`' ``step_serial``)."""
+        """One step of every row in place (the arguments of :class:`Kernels`' steps after ``threads``)."""
         compiled = kernels(None if (args[0] != self._model).any() else self._model)
         if len(self.choices) == 1:
             threads = self.choices[0]
         else:
             threads = self.threads = self._next()
         start = time.perf_counter()
-        if threads == 1:
-            compiled.step_serial(*args)
-        else:
-            compiled.step_parallel(threads, *args)
+        (compiled.step_serial if threads == 1 else compiled.step_parallel)(threads, *args)
         if len(self.choices) > 1:
             self._timings[threads].append(time.perf_counter() - start)

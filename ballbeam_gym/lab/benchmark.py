@@ -6,15 +6,23 @@ the env's step is quoted as a ratio to Gymnasium's ``Pendulum-v1`` measured in t
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import inspect
+import math
 import statistics
+import subprocess
+import sys
 import time
-from collections.abc import Callable
+import types
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from ..env import BallBeamEnv
+from ..integrator import DT_INTERNAL
 from ..vector_env import BallBeamVectorEnv
 
 __all__ = [
@@ -25,7 +33,10 @@ __all__ = [
     "ray_scaling",
     "suite_wall_time",
     "time_per_call",
-    "vector_against_bare_kernel",
+    "busy_cores",
+    "reference_loop_source",
+    "reference_loops",
+    "vector_against_references",
     "vector_throughput",
 ]
 
@@ -198,50 +209,250 @@ def vector_throughput(
     return num_envs / time_per_call(step, steps, repeats)
 
 
-def vector_against_bare_kernel(
-    num_envs: int = 4096, steps: int = 200, repeats: int = 7
-) -> dict[str, float]:
-    """The vector env's step against a bare compiled RK4 loop over the same rows (Numba backend).
+def reference_loop_source() -> str:
+    """The source of the benchmark's reference loop (:func:`_rhs_7` and :func:`_reference_rows`)."""
+    return "\n\n".join(inspect.getsource(f) for f in (_rhs_7, _reference_rows))
 
-    Both advance ``num_envs`` balls held at their equilibrium (y_d = 0.2 m, the equilibrium
-    voltage, so no episode ends and nothing resets) by one 1 ms step: the vector env's full
-    ``step`` (action checks, the kernel with rewards, flags and observations, the infos) and
-    :func:`ballbeam_gym._numba.integrate_rows`, the same RK4 with nothing else (no
-    observations, no rewards, no autoreset, fixed voltages). The two are timed in alternation,
-    ``repeats`` times each.
+
+def _rhs_7(
+    x1: float, x2: float, x3: float, x4: float, u: float, A: float, g: float, J0: float,
+    m_B: float, C: float, D: float, E: float, F: float, G: float, k: float, x3_stop: float,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """Model (7) with the angle held inside the stops (the reference's own writing of it)."""
+    a = min(max(x3, -x3_stop), x3_stop)
+    sin_a, cos_a = math.sin(a), math.cos(a)
+    ks = k * sin_a
+    cos_theta = math.sqrt(1.0 - ks * ks)
+    b = 1.0 / (J0 + m_B * x1 * x1)
+    x2_dot = A * (x1 * x4 * x4 - g * sin_a)
+    x4_dot = b * cos_a * (C * cos_theta * u - D * x4 * cos_a - E - F * x1) - b * G * (x1 * x2 * x4)
+    return x2, x2_dot, x4, x4_dot
+
+
+def _reference_rows(
+    x: np.ndarray, u: np.ndarray, A: float, g: float, J0: float, m_B: float, C: float, D: float,
+    E: float, F: float, G: float, k: float, h: float, x3_stop: float,
+) -> None:  # fmt: skip
+    """One RK4 step of h of model (7) for every column of ``x`` (4, n), voltages ``u`` held.
+
+    The benchmark's reference, the fastest plain compiled RK4 over the rows we could write: one
+    ``prange`` over the rows, scalar math, the four stages fused in one body, one plant's constants
+    as scalars, the stops applied in place, no disturbance. It writes (7) a second time on purpose,
+    as a yardstick; a test checks that it equals the env's kernel.
+    """
+    half, sixth = 0.5 * h, h / 6.0
+    for i in numba.prange(x.shape[1]):
+        x1, x2, x3, x4, ui = x[0, i], x[1, i], x[2, i], x[3, i], u[i]
+        p = (A, g, J0, m_B, C, D, E, F, G, k, x3_stop)
+        a1, a2, a3, a4 = _rhs_7(x1, x2, x3, x4, ui, *p)
+        b1, b2, b3, b4 = _rhs_7(x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4, ui, *p)
+        c1, c2, c3, c4 = _rhs_7(x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4, ui, *p)
+        d1, d2, d3, d4 = _rhs_7(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, ui, *p)
+        x1 = x1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
+        x2 = x2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
+        x3 = x3 + sixth * (a3 + 2.0 * (b3 + c3) + d3)
+        x4 = x4 + sixth * (a4 + 2.0 * (b4 + c4) + d4)
+        if x3 > x3_stop:
+            x3, x4 = x3_stop, min(x4, 0.0)
+        elif x3 < -x3_stop:
+            x3, x4 = -x3_stop, max(x4, 0.0)
+        x[0, i], x[1, i], x[2, i], x[3, i] = x1, x2, x3, x4
+
+
+@functools.cache
+def reference_loops() -> dict[str, Callable[..., None]]:
+    """The reference loop compiled, and the variants it must beat (same arguments, same model).
+
+    ``"reference"`` is :func:`_reference_rows` with ``parallel=True``; ``"serial"`` the same loop on
+    one thread; ``"rows_major"`` the same on a state ``(n, 4)`` (the caller passes ``x.T`` copied
+    to C order: rows contiguous); ``"fastmath"`` the reference with LLVM's fast-math flags (not the
+    same results: round-off differs). Numba compiles each on first call.
+    """
+    import numba
+
+    rhs = numba.njit(_rhs_7)
+    glob = {**_reference_rows.__globals__, "_rhs_7": rhs, "numba": numba}
+
+    def compiled(**options: Any) -> Callable[..., None]:
+        fn = types.FunctionType(_reference_rows.__code__, glob, "_reference_rows")
+        return numba.njit(**options)(fn)
+
+    def rows_major(
+        x: np.ndarray, u: np.ndarray, A: float, g: float, J0: float, m_B: float, C: float,
+        D: float, E: float, F: float, G: float, k: float, h: float, x3_stop: float,
+    ) -> None:  # fmt: skip
+        half, sixth = 0.5 * h, h / 6.0
+        for i in numba.prange(x.shape[0]):
+            x1, x2, x3, x4, ui = x[i, 0], x[i, 1], x[i, 2], x[i, 3], u[i]
+            p = (A, g, J0, m_B, C, D, E, F, G, k, x3_stop)
+            a1, a2, a3, a4 = rhs(x1, x2, x3, x4, ui, *p)
+            b1, b2, b3, b4 = rhs(x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4, ui, *p)
+            c1, c2, c3, c4 = rhs(x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4, ui, *p)
+            d1, d2, d3, d4 = rhs(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, ui, *p)
+            x1 = x1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
+            x2 = x2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
+            x3 = x3 + sixth * (a3 + 2.0 * (b3 + c3) + d3)
+            x4 = x4 + sixth * (a4 + 2.0 * (b4 + c4) + d4)
+            if x3 > x3_stop:
+                x3, x4 = x3_stop, min(x4, 0.0)
+            elif x3 < -x3_stop:
+                x3, x4 = -x3_stop, max(x4, 0.0)
+            x[i, 0], x[i, 1], x[i, 2], x[i, 3] = x1, x2, x3, x4
+
+    return {
+        "reference": compiled(parallel=True),
+        "serial": compiled(),
+        "rows_major": numba.njit(parallel=True)(rows_major),
+        "fastmath": compiled(parallel=True, fastmath=True),
+    }
+
+
+_BUSY_LOOP = """
+import os
+parent = os.getppid()
+while os.getppid() == parent:  # ends by itself if its parent dies without stopping it
+    for _ in range(100_000):
+        pass
+"""
+
+
+@contextlib.contextmanager
+def busy_cores(processes: int) -> Iterator[list[subprocess.Popen]]:
+    """``processes`` busy Python processes (a pure-Python spin loop each) while the block runs.
+
+    They are stopped on the way out, by an exception or Ctrl-C too (terminated, then killed after a
+    second), and each ends by itself when its parent is gone.
+
+    Args:
+        processes: how many, >= 0.
+
+    Yields:
+        The processes.
+    """
+    if isinstance(processes, bool) or not isinstance(processes, int) or processes < 0:
+        raise ValueError(f"processes must be an integer >= 0, got {processes!r}")
+    procs: list[subprocess.Popen] = []
+    try:
+        for _ in range(processes):
+            procs.append(subprocess.Popen([sys.executable, "-c", _BUSY_LOOP]))
+        time.sleep(0.5)  # let the scheduler see them
+        yield procs
+    finally:
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=1.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def _interleaved(fns: dict[str, Callable[[], Any]], calls: int, repeats: int) -> dict[str, float]:
+    """Median wall time per call of each function, the functions timed in turn ``repeats`` times."""
+    samples: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            samples[name].append(time_per_call(fn, calls, 1))
+    return {name: statistics.median(values) for name, values in samples.items()}
+
+
+def vector_against_references(
+    num_envs: int = 4096, calls: int = 100, repeats: int = 7
+) -> dict[str, float]:
+    """The vector env's step against the reference loop and the naive NumPy RK4, same rows, same run.
+
+    Every row holds the ball at its equilibrium (y_d = 0.2 m, the equilibrium voltage), so no
+    episode ends and nothing resets, and every entry advances ``num_envs`` rows of model (7) by one
+    1 ms step. Timed in turn, ``repeats`` times each, ``calls`` calls per sample:
+
+    * ``reference``: the reference loop (:func:`reference_loops`, on all the process's threads), and
+      its variants ``reference_1_thread``, ``rows_major``, ``fastmath``;
+    * ``bare``: the env's own compiled RK4 over the rows and nothing else (no observations, rewards,
+      flags), on as many threads as the env's last step used;
+    * ``kernel``: the env's compiled step alone (what ``step`` calls);
+    * ``env_step``: ``step`` of ``gym.make_vec("BallBeam-v0", vectorization_mode="vector_entry_point")``
+      with its default threads, and ``env_step_1_thread``, ``env_step_all_threads`` fixed;
+    * ``numpy``: :func:`ballbeam_gym.integrator.integrate` on arrays of the rows, one thread.
 
     Returns:
-        ``{"vector_us", "bare_us", "ratio"}``: median wall time per step of each (µs) and the
-        vector env's throughput as a fraction of the bare loop's.
+        Median wall time per call (s) of each, and ``threads``, the env's thread count at the end.
     """
+    import gymnasium as gym
+
     from .. import _numba
     from ..dynamics import equilibrium_voltage
+    from ..integrator import NOMINAL, integrate
+    from ..threads import kernel_threads
 
-    venv = BallBeamVectorEnv(num_envs, x0=(0.2, 0.0, 0.0, 0.0), backend="numba")
-    venv.reset(seed=0)
-    u_eq = float(equilibrium_voltage(0.2, 0.0, venv.params.coefficients()))
-    actions = np.full((num_envs, 1), u_eq)
-    x, tick, u = venv._x.copy(), venv._tick.copy(), actions.reshape(num_envs).copy()
-    c, p = venv._c, venv.params
+    import numba
 
-    def bare() -> None:
-        _numba.integrate_rows(
-            venv._models, x, u, tick, 1, venv._dist_start, venv._dist_end, venv._dist_force, c,
-            venv.omega, 1e-3, p.x3_stop,
+    most = min(kernel_threads(), numba.config.NUMBA_NUM_THREADS)
+    x0 = (0.2, 0.0, 0.0, 0.0)
+
+    def make(threads: int | None) -> Any:
+        env = gym.make_vec(
+            "BallBeam-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", x0=x0,
+            backend="numba", threads=threads,
         )  # fmt: skip
+        env.reset(seed=0)
+        return env
 
-    def step() -> None:
-        venv.step(actions)
+    envs = {"env_step": make(None), "env_step_1_thread": make(1), "env_step_all_threads": make(most)}
+    venv = envs["env_step"].unwrapped
+    p, c = venv.params, venv.params.coefficients()
+    u_eq = float(equilibrium_voltage(0.2, 0.0, c))
+    actions = np.full((num_envs, 1), u_eq)
+    u = actions.reshape(num_envs).copy()
+    constants = (c.A, c.g, c.J0, c.m_B, c.C, c.D, c.E, c.F, c.G, c.l_over_d, DT_INTERNAL, p.x3_stop)
+    loops = reference_loops()
+    x_ref, x_serial, x_fast = (np.array(venv._x) for _ in range(3))
+    x_rows = np.ascontiguousarray(venv._x.T)
+    x_bare, tick_bare = np.array(venv._x), np.zeros(num_envs, dtype=np.int64)
+    bare = _numba.kernels(NOMINAL).integrate_parallel
+    columns = [np.array(row) for row in venv._x]
+    tick_np = np.zeros(num_envs, dtype=np.int64)
+    none = (np.zeros(num_envs, dtype=np.int64),) * 2 + (np.zeros(num_envs),)
+    kernel_args = _kernel_arguments(venv, u)
 
-    for _ in range(10):  # compile and warm both
-        bare()
-        step()
-    vec, raw = [], []
-    for _ in range(repeats):
-        vec.append(time_per_call(step, steps, 1))
-        raw.append(time_per_call(bare, steps, 1))
-    v, b = statistics.median(vec), statistics.median(raw)
-    return {"vector_us": v * 1e6, "bare_us": b * 1e6, "ratio": b / v}
+    def numpy_step() -> None:
+        columns[:] = integrate(
+            NOMINAL, *columns, u, tick_np, 1, none, venv._c, venv.omega, DT_INTERNAL, p.x3_stop
+        )[:4]
+
+    fns: dict[str, Callable[[], Any]] = {
+        "reference": lambda: loops["reference"](x_ref, u, *constants),
+        "reference_1_thread": lambda: loops["serial"](x_serial, u, *constants),
+        "rows_major": lambda: loops["rows_major"](x_rows, u, *constants),
+        "fastmath": lambda: loops["fastmath"](x_fast, u, *constants),
+        "bare": lambda: bare(
+            venv.threads, venv._models, x_bare, u, tick_bare, 1, venv._dist_start,
+            venv._dist_end, venv._dist_force, venv._c_table, venv.omega, DT_INTERNAL, p.x3_stop,
+        ),  # fmt: skip
+        "kernel": lambda: venv._kernel(*kernel_args),
+        **{name: functools.partial(env.step, actions) for name, env in envs.items()},
+        "numpy": numpy_step,
+    }
+    for _ in range(2 * _numba._SAMPLES + 10):  # compile, warm up, let the env choose its threads
+        for fn in fns.values():
+            fn()
+    out = _interleaved(fns, calls, repeats)
+    out["threads"] = venv.threads
+    for env in envs.values():
+        env.close()
+    return out
+
+
+def _kernel_arguments(venv: BallBeamVectorEnv, u: np.ndarray) -> tuple[Any, ...]:
+    """The arguments of the env's compiled step on copies of its state (for timing it alone)."""
+    n, p = venv.num_envs, venv.params
+    return (
+        venv._models, np.array(venv._x), u, np.zeros(n, dtype=np.int64), 1, venv._dist_start,
+        venv._dist_end, venv._dist_force, venv._c_table, venv.omega, DT_INTERNAL, p.x3_stop,
+        venv._target, 10**12, p.l, p.u_max, venv._w, venv._obs_low, venv._obs_high,
+        np.empty((n, 5), dtype=np.float32), np.empty(n), np.empty((6, n), dtype=np.bool_),
+        np.empty(n), np.empty(n, dtype=np.int64), np.empty(n),
+    )  # fmt: skip
 
 
 def suite_wall_time(specs: list[str], suite: str, jobs: int = 2) -> float:
