@@ -94,7 +94,9 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
     With a ``code``, every row is integrated by :func:`~ballbeam_gym.integrator.integrate` called
     with that constant: Numba types it as a literal, the model functions are registered to prefer
     literals (see :func:`_register`), and LLVM then drops the other models' branches from every RK4
-    stage and inlines the model's equations (the caller guarantees that every row has that model).
+    stage and inlines the model's equations. Its step first checks that every row has that model
+    and returns False, having changed nothing, when one has not (its integration alone leaves that
+    check to its caller).
     With ``None``, each row's model is read at run time. Both compute the same operations in the
     same order, so the results are identical; only the speed differs.
     """
@@ -102,8 +104,18 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
 
         @register_jitable(inline="always")
         def integrate_row(
-            model: int, x1: float, x2: float, x3: float, x4: float, u: float, tick: int,
-            n_ticks: int, disturbance: Any, c: Coefficients, omega: float, h: float,
+            model: int,
+            x1: float,
+            x2: float,
+            x3: float,
+            x4: float,
+            u: float,
+            tick: int,
+            n_ticks: int,
+            disturbance: Any,
+            c: Coefficients,
+            omega: float,
+            h: float,
             x3_stop: float,
         ) -> tuple[float, float, float, float, int]:  # pragma: no cover - compiled
             return integrator.integrate(
@@ -114,8 +126,18 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
 
         @register_jitable(inline="always")
         def integrate_row(
-            model: int, x1: float, x2: float, x3: float, x4: float, u: float, tick: int,
-            n_ticks: int, disturbance: Any, c: Coefficients, omega: float, h: float,
+            model: int,
+            x1: float,
+            x2: float,
+            x3: float,
+            x4: float,
+            u: float,
+            tick: int,
+            n_ticks: int,
+            disturbance: Any,
+            c: Coefficients,
+            omega: float,
+            h: float,
             x3_stop: float,
         ) -> tuple[float, float, float, float, int]:  # pragma: no cover - compiled
             return integrator.integrate(
@@ -123,13 +145,37 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
             )  # fmt: skip
 
     def step_rows(
-        threads: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray,
-        n_ticks: int, start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray,
-        omega: float, h: float, x3_stop: float, target: np.ndarray, horizon_ticks: int,
-        l: float, u_max: float, w: tuple[float, ...], low: np.ndarray,  # noqa: E741
-        high: np.ndarray, obs: np.ndarray, rewards: np.ndarray, flags: np.ndarray,
-        applied: np.ndarray, reason: np.ndarray, t: np.ndarray,
-    ) -> None:  # pragma: no cover - compiled
+        threads: int,
+        model: np.ndarray,
+        x: np.ndarray,
+        u: np.ndarray,
+        tick: np.ndarray,
+        n_ticks: int,
+        start: np.ndarray,
+        end: np.ndarray,
+        force: np.ndarray,
+        c: np.ndarray,
+        omega: float,
+        h: float,
+        x3_stop: float,
+        target: np.ndarray,
+        horizon_ticks: int,
+        l: float,  # noqa: E741
+        u_max: float,
+        w: tuple[float, ...],
+        low: np.ndarray,
+        high: np.ndarray,
+        obs: np.ndarray,
+        rewards: np.ndarray,
+        flags: np.ndarray,
+        applied: np.ndarray,
+        reason: np.ndarray,
+        t: np.ndarray,
+    ) -> bool:  # pragma: no cover - compiled
+        if code is not None:
+            for i in range(x.shape[1]):
+                if model[i] != code:
+                    return False  # nothing changed: the caller runs the kernels for any model
         previous = numba.get_num_threads()
         numba.set_num_threads(threads)
         for i in numba.prange(x.shape[1]):  # a plain range where compiled without parallel=True
@@ -169,11 +215,22 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
             for k in range(5):
                 obs[i, k] = o[k]
         numba.set_num_threads(previous)
+        return True
 
     def integrate_rows(
-        threads: int, model: np.ndarray, x: np.ndarray, u: np.ndarray, tick: np.ndarray,
-        n_ticks: int, start: np.ndarray, end: np.ndarray, force: np.ndarray, c: np.ndarray,
-        omega: float, h: float, x3_stop: float,
+        threads: int,
+        model: np.ndarray,
+        x: np.ndarray,
+        u: np.ndarray,
+        tick: np.ndarray,
+        n_ticks: int,
+        start: np.ndarray,
+        end: np.ndarray,
+        force: np.ndarray,
+        c: np.ndarray,
+        omega: float,
+        h: float,
+        x3_stop: float,
     ) -> None:  # pragma: no cover - compiled
         previous = numba.get_num_threads()
         numba.set_num_threads(threads)
@@ -279,27 +336,37 @@ class StepKernel:
             self.choices = (1, most)
         self._timings: dict[int, deque[float]] = {k: deque(maxlen=_SAMPLES) for k in self.choices}
         self._calls = 0
+        self._best: int | None = None if len(self.choices) > 1 else self.choices[0]
         self.threads = self.choices[0]
 
     def _next(self) -> int:
         """The thread count of the next step."""
+        if len(self.choices) == 1:
+            return self.choices[0]
+        if self._best is None:  # still timing every choice
+            return min(self.choices, key=lambda k: len(self._timings[k]))
         self._calls += 1
-        fewest = min(self.choices, key=lambda k: len(self._timings[k]))
-        if len(self._timings[fewest]) < _SAMPLES:
-            return fewest
-        best = min(self.choices, key=lambda k: statistics.median(self._timings[k]))
         if self._calls % _PROBE_EVERY == 0:
-            return next(k for k in self.choices if k != best)
-        return best
+            return next(k for k in self.choices if k != self._best)
+        return self._best
+
+    def _record(self, threads: int, seconds: float) -> None:
+        """Keep a timing; after the first ones and after every probe, choose again."""
+        timings = self._timings
+        timings[threads].append(seconds)
+        if threads != self._best and all(len(timings[k]) == _SAMPLES for k in self.choices):
+            self._best = min(self.choices, key=lambda k: statistics.median(timings[k]))
 
     def __call__(self, *args: Any) -> None:
         """One step of every row in place (the arguments of :class:`Kernels`' steps after ``threads``)."""
-        compiled = kernels(None if (args[0] != self._model).any() else self._model)
-        if len(self.choices) == 1:
-            threads = self.choices[0]
-        else:
-            threads = self.threads = self._next()
+        threads = self.threads = self._next()
         start = time.perf_counter()
-        (compiled.step_serial if threads == 1 else compiled.step_parallel)(threads, *args)
+        if not self._run(kernels(self._model), threads, args):
+            self._run(kernels(None), threads, args)
         if len(self.choices) > 1:
-            self._timings[threads].append(time.perf_counter() - start)
+            self._record(threads, time.perf_counter() - start)
+
+    @staticmethod
+    def _run(compiled: Kernels, threads: int, args: tuple[Any, ...]) -> bool:
+        kernel = compiled.step_serial if threads == 1 else compiled.step_parallel
+        return kernel(threads, *args)

@@ -12,7 +12,9 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import json
+import multiprocessing
 import sys
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +23,7 @@ import pytest
 
 from ballbeam_gym import Pulse, RandomPulse
 from ballbeam_gym.references import Sine
+from ballbeam_gym.threads import available_cpus, kernel_threads, set_kernel_threads
 from ballbeam_gym.vector_env import BallBeamVectorEnv
 
 GOLDEN = Path(__file__).parent / "data" / "vector_golden.json"
@@ -96,6 +99,168 @@ def trajectory_digests(name: str, **env_kwargs: Any) -> list[str]:
         if (k + 1) % BLOCK == 0:
             digests.append(h.hexdigest())
     return digests
+
+
+NUMBA = importlib.util.find_spec("numba") is not None
+needs_numba = pytest.mark.skipif(not NUMBA, reason="numba not installed")
+
+
+def _check_against_golden(name: str, **env_kwargs: Any) -> None:
+    golden = json.loads(GOLDEN.read_text())[name]
+    digests = trajectory_digests(name, **env_kwargs)
+    first = next((k for k, (a, b) in enumerate(zip(digests, golden, strict=True)) if a != b), None)
+    assert first is None, f"{name}: steps {first * BLOCK} to {(first + 1) * BLOCK} differ"
+
+
+@pytest.mark.parametrize("name", list(_scenarios()))
+def test_numpy_backend_reproduces_the_recorded_trajectories(name):
+    _check_against_golden(name, backend="python")
+
+
+@needs_numba
+@pytest.mark.parametrize("threads", [1, 2, None], ids=["1-thread", "2-threads", "default"])
+@pytest.mark.parametrize("name", list(_scenarios()))
+def test_numba_kernels_reproduce_the_recorded_trajectories_on_any_threads(name, threads):
+    _check_against_golden(name, backend="numba", threads=threads)
+
+
+@needs_numba
+def test_the_default_times_both_thread_counts_and_runs_one_of_them():
+    from ballbeam_gym import _numba
+
+    venv = BallBeamVectorEnv(_numba.PARALLEL_MIN_ROWS, x0=(0.2, 0.0, 0.0, 0.0), threads=None)
+    venv.reset(seed=0)
+    kernel = venv._kernel
+    most = kernel.choices[-1]
+    used = []
+    for _ in range(2 * _numba._SAMPLES + 3):
+        venv.step(np.full((venv.num_envs, 1), 2.1437))
+        used.append(venv.threads)
+    if most == 1:  # a one-CPU machine: nothing to choose from
+        assert set(used) == {1}
+        return
+    assert kernel.choices == (1, most)
+    assert used[: 2 * _numba._SAMPLES].count(1) == _numba._SAMPLES  # every choice timed
+    assert kernel._best in kernel.choices and set(used[2 * _numba._SAMPLES :]) == {kernel._best}
+
+
+@needs_numba
+def test_the_choice_follows_the_timings_and_probes_the_other_count():
+    from ballbeam_gym._numba import _PROBE_EVERY, _SAMPLES, StepKernel
+
+    kernel = StepKernel(0, 4096, None)
+    kernel.choices = (1, 2)  # as on a 2-core machine, whatever this one has
+    kernel._timings = {1: deque(maxlen=_SAMPLES), 2: deque(maxlen=_SAMPLES)}
+    kernel._best = None
+    for _ in range(_SAMPLES):  # idle: two threads take half the time
+        kernel._record(kernel._next(), 1.0)
+        kernel._record(kernel._next(), 0.5)
+    assert kernel._best == 2
+    picks = [kernel._next() for _ in range(_PROBE_EVERY)]
+    assert picks.count(1) == 1 and picks[-1] == 1  # one probe of the other count per period
+    for _ in range(_SAMPLES):  # the cores get busy: the parallel step now waits for its threads
+        kernel._record(2, 3.0)
+    kernel._record(1, 1.0)  # the next probe
+    assert kernel._best == 1
+
+
+@pytest.mark.parametrize("threads", [0, -1, 2.5, True, "2", 10_000])
+def test_bad_threads_raise_naming_the_valid_ones(threads):
+    backend = "numba" if NUMBA else "python"
+    with pytest.raises(ValueError, match=r"threads must be None .* or an integer in \[1, "):
+        BallBeamVectorEnv(4, threads=threads, backend=backend)
+    BallBeamVectorEnv(4, threads=1, backend=backend).reset(seed=0)
+
+
+def test_kernel_threads_follow_the_environment_and_the_process_setting(monkeypatch):
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    default = kernel_threads()
+    assert 1 <= default <= available_cpus()
+    monkeypatch.setenv("OMP_NUM_THREADS", "1,2")
+    assert kernel_threads() == 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "not a number")
+    assert kernel_threads() == default
+    try:
+        set_kernel_threads(3)
+        assert kernel_threads() == 3
+        with pytest.raises(ValueError, match="integer >= 1"):
+            set_kernel_threads(0)
+        assert kernel_threads() == 3
+    finally:
+        set_kernel_threads(None)
+    assert kernel_threads() == default
+
+
+def _child_threads(queue: Any) -> None:
+    queue.put(kernel_threads())
+
+
+def test_a_multiprocessing_worker_gets_one_thread():
+    context = multiprocessing.get_context("spawn")  # as SB3's SubprocVecEnv (forkserver) and Ray
+    queue = context.Queue()
+    child = context.Process(target=_child_threads, args=(queue,))
+    child.start()
+    assert queue.get(timeout=60) == 1
+    child.join(timeout=60)
+
+
+def _reference_run(names: tuple[str, ...]) -> tuple[BallBeamVectorEnv, dict[str, np.ndarray]]:
+    """200 steps of 2048 random rows by the env (one thread) and by the reference loops ``names``."""
+    from ballbeam_gym.lab.benchmark import reference_loops
+
+    n = 2048
+    venv = BallBeamVectorEnv(
+        n, x0_low=(0.02, -0.3, -0.09, -1.0), x0_high=(0.38, 0.3, 0.09, 1.0), threads=1
+    )
+    venv.reset(seed=5)
+    rng = np.random.default_rng(5)
+    u = rng.uniform(-12.0, 12.0, size=n)
+    p, c = venv.params, venv.params.coefficients()
+    constants = (c.A, c.g, c.J0, c.m_B, c.C, c.D, c.E, c.F, c.G, c.l_over_d, 1e-3, p.x3_stop)
+    loops = reference_loops()
+    states = {name: venv.state if name == "rows_major" else venv.state.T.copy() for name in names}
+    for _ in range(200):
+        venv.step(u[:, None])
+        for name, x in states.items():
+            loops[name](x, u, *constants)
+    return venv, {name: x.T if name == "rows_major" else x for name, x in states.items()}
+
+
+@needs_numba
+def test_the_reference_loop_equals_the_env_kernel():
+    from ballbeam_gym.lab.benchmark import reference_loop_source
+
+    venv, states = _reference_run(("reference",))
+    p = venv.params
+    on_beam = (venv.state[:, 0] >= 0.0) & (venv.state[:, 0] <= p.l) & (venv._tick == 200)
+    assert on_beam.sum() > venv.num_envs // 4  # rows that never reset: both ran the same steps
+    assert np.abs(venv.state[on_beam, 2]).max() == p.x3_stop  # and some rested on the stops
+    np.testing.assert_allclose(
+        states["reference"].T[on_beam], venv.state[on_beam], rtol=0, atol=1e-13
+    )
+    assert "numba.prange" in reference_loop_source()
+
+
+@needs_numba
+@pytest.mark.slow
+def test_the_reference_variants_compute_the_same_rows():
+    _, states = _reference_run(("reference", "serial", "rows_major", "fastmath"))
+    np.testing.assert_array_equal(states["serial"], states["reference"])
+    np.testing.assert_array_equal(states["rows_major"], states["reference"])
+    np.testing.assert_allclose(states["fastmath"], states["reference"], rtol=0, atol=1e-9)
+
+
+def test_busy_cores_stop_on_an_exception():
+    from ballbeam_gym.lab.benchmark import busy_cores
+
+    with pytest.raises(RuntimeError, match="boom"), busy_cores(2) as procs:
+        assert all(proc.poll() is None for proc in procs)
+        raise RuntimeError("boom")
+    assert all(proc.poll() is not None for proc in procs)
+    with pytest.raises(ValueError, match="integer >= 0"):
+        with busy_cores(-1):
+            pass
 
 
 def _record() -> None:

@@ -21,21 +21,26 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+try:
+    import numba
+except ImportError:  # pragma: no cover - without the fast extra; only the reference loop needs it
+    numba = None
+
 from ..env import BallBeamEnv
 from ..integrator import DT_INTERNAL
 from ..vector_env import BallBeamVectorEnv
 
 __all__ = [
+    "busy_cores",
     "closed_loop_real_time_factor",
     "env_step_vs_pendulum",
     "pendulum_step_time",
     "predict_cost",
     "ray_scaling",
-    "suite_wall_time",
-    "time_per_call",
-    "busy_cores",
     "reference_loop_source",
     "reference_loops",
+    "suite_wall_time",
+    "time_per_call",
     "vector_against_references",
     "vector_throughput",
 ]
@@ -245,8 +250,12 @@ def _reference_rows(
         x1, x2, x3, x4, ui = x[0, i], x[1, i], x[2, i], x[3, i], u[i]
         p = (A, g, J0, m_B, C, D, E, F, G, k, x3_stop)
         a1, a2, a3, a4 = _rhs_7(x1, x2, x3, x4, ui, *p)
-        b1, b2, b3, b4 = _rhs_7(x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4, ui, *p)
-        c1, c2, c3, c4 = _rhs_7(x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4, ui, *p)
+        b1, b2, b3, b4 = _rhs_7(
+            x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4, ui, *p
+        )
+        c1, c2, c3, c4 = _rhs_7(
+            x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4, ui, *p
+        )
         d1, d2, d3, d4 = _rhs_7(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, ui, *p)
         x1 = x1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
         x2 = x2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
@@ -268,10 +277,8 @@ def reference_loops() -> dict[str, Callable[..., None]]:
     to C order: rows contiguous); ``"fastmath"`` the reference with LLVM's fast-math flags (not the
     same results: round-off differs). Numba compiles each on first call.
     """
-    import numba
-
     rhs = numba.njit(_rhs_7)
-    glob = {**_reference_rows.__globals__, "_rhs_7": rhs, "numba": numba}
+    glob = {**_reference_rows.__globals__, "_rhs_7": rhs}
 
     def compiled(**options: Any) -> Callable[..., None]:
         fn = types.FunctionType(_reference_rows.__code__, glob, "_reference_rows")
@@ -286,8 +293,12 @@ def reference_loops() -> dict[str, Callable[..., None]]:
             x1, x2, x3, x4, ui = x[i, 0], x[i, 1], x[i, 2], x[i, 3], u[i]
             p = (A, g, J0, m_B, C, D, E, F, G, k, x3_stop)
             a1, a2, a3, a4 = rhs(x1, x2, x3, x4, ui, *p)
-            b1, b2, b3, b4 = rhs(x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4, ui, *p)
-            c1, c2, c3, c4 = rhs(x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4, ui, *p)
+            b1, b2, b3, b4 = rhs(
+                x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4, ui, *p
+            )
+            c1, c2, c3, c4 = rhs(
+                x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4, ui, *p
+            )
             d1, d2, d3, d4 = rhs(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, ui, *p)
             x1 = x1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
             x2 = x2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
@@ -385,8 +396,6 @@ def vector_against_references(
     from ..integrator import NOMINAL, integrate
     from ..threads import kernel_threads
 
-    import numba
-
     most = min(kernel_threads(), numba.config.NUMBA_NUM_THREADS)
     x0 = (0.2, 0.0, 0.0, 0.0)
 
@@ -398,7 +407,11 @@ def vector_against_references(
         env.reset(seed=0)
         return env
 
-    envs = {"env_step": make(None), "env_step_1_thread": make(1), "env_step_all_threads": make(most)}
+    envs = {
+        "env_step": make(None),
+        "env_step_1_thread": make(1),
+        "env_step_all_threads": make(most),
+    }
     venv = envs["env_step"].unwrapped
     p, c = venv.params, venv.params.coefficients()
     u_eq = float(equilibrium_voltage(0.2, 0.0, c))
@@ -426,9 +439,20 @@ def vector_against_references(
         "rows_major": lambda: loops["rows_major"](x_rows, u, *constants),
         "fastmath": lambda: loops["fastmath"](x_fast, u, *constants),
         "bare": lambda: bare(
-            venv.threads, venv._models, x_bare, u, tick_bare, 1, venv._dist_start,
-            venv._dist_end, venv._dist_force, venv._c_table, venv.omega, DT_INTERNAL, p.x3_stop,
-        ),  # fmt: skip
+            venv.threads,
+            venv._models,
+            x_bare,
+            u,
+            tick_bare,
+            1,
+            venv._dist_start,
+            venv._dist_end,
+            venv._dist_force,
+            venv._c_table,
+            venv.omega,
+            DT_INTERNAL,
+            p.x3_stop,
+        ),
         "kernel": lambda: venv._kernel(*kernel_args),
         **{name: functools.partial(env.step, actions) for name, env in envs.items()},
         "numpy": numpy_step,
