@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 import inspect
 import math
-import statistics
 import time
 from collections import deque
 from typing import Any, NamedTuple
@@ -294,9 +293,12 @@ def kernels(code: int | None) -> Kernels:
 PARALLEL_MIN_ROWS = 512
 #: Timings kept per thread count; the choice compares their medians.
 _SAMPLES = 5
-#: Every this many steps the thread count not in use is timed once more, so that the choice follows
-#: the machine's load.
+#: The steps between two timings of the thread count not in use, at first and after every change of
+#: choice; each probe that confirms the choice doubles the interval, up to :data:`_PROBE_MAX`. The
+#: choice follows the machine's load, and a count that loses by far (OpenMP's spinning threads on
+#: busy cores) costs little.
 _PROBE_EVERY = 128
+_PROBE_MAX = 8192
 
 
 class StepKernel:
@@ -308,8 +310,10 @@ class StepKernel:
 
     With ``threads=None``, batches of at least :data:`PARALLEL_MIN_ROWS` rows time both one
     thread and :func:`~ballbeam_gym.threads.kernel_threads` threads: the first steps alternate
-    between them until each has :data:`_SAMPLES` timings, then the count with the lower median
-    runs, and every :data:`_PROBE_EVERY` steps the other one runs once to refresh its timings. On
+    between them until each has :data:`_SAMPLES` timings, then the count whose last
+    :data:`_SAMPLES` timings have the lower median runs (so a count that slows down is left within
+    a few steps), and every :data:`_PROBE_EVERY` steps (more rarely while it keeps losing) the
+    other one runs once. On
     an idle machine all the cores win; when other processes hold the cores (a learner's threads, a
     second experiment, vector-env workers), one thread wins, because a parallel step waits at its
     end for a thread the scheduler has put aside. The timing is a ``perf_counter`` around the call;
@@ -336,6 +340,7 @@ class StepKernel:
             self.choices = (1, most)
         self._timings: dict[int, deque[float]] = {k: deque(maxlen=_SAMPLES) for k in self.choices}
         self._calls = 0
+        self._interval = _PROBE_EVERY
         self._best: int | None = None if len(self.choices) > 1 else self.choices[0]
         self.threads = self.choices[0]
 
@@ -346,16 +351,22 @@ class StepKernel:
         if self._best is None:  # still timing every choice
             return min(self.choices, key=lambda k: len(self._timings[k]))
         self._calls += 1
-        if self._calls % _PROBE_EVERY == 0:
+        if self._calls >= self._interval:
+            self._calls = 0
             return next(k for k in self.choices if k != self._best)
         return self._best
 
     def _record(self, threads: int, seconds: float) -> None:
-        """Keep a timing; after the first ones and after every probe, choose again."""
+        """Keep a timing and choose again (medians of the last few timings of each count)."""
         timings = self._timings
         timings[threads].append(seconds)
-        if threads != self._best and all(len(timings[k]) == _SAMPLES for k in self.choices):
-            self._best = min(self.choices, key=lambda k: statistics.median(timings[k]))
+        if all(len(timings[k]) == _SAMPLES for k in self.choices):
+            best = min(self.choices, key=lambda k: sorted(timings[k])[_SAMPLES // 2])
+            if self._best is not None and threads != self._best:  # a probe
+                self._interval = (
+                    min(2 * self._interval, _PROBE_MAX) if best == self._best else _PROBE_EVERY
+                )
+            self._best = best
 
     def __call__(self, *args: Any) -> None:
         """One step of every row in place (the arguments of :class:`Kernels`' steps after ``threads``)."""

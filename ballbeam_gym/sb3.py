@@ -10,6 +10,11 @@ With ``rig=`` the rows are measured and driven through the rig model
 (:class:`~ballbeam_gym.wrappers.RigVectorWrapper`), and ``terminal_observation`` is the measured
 final observation.
 
+The vector env's compiled kernel picks its threads as it runs (``threads=`` fixes them; see
+:mod:`ballbeam_gym.threads`). Inside Stable-Baselines3's ``SubprocVecEnv`` workers, or any worker
+process started by :mod:`multiprocessing`, it runs on one thread by default: the workers already
+share the cores.
+
 Example:
     >>> from stable_baselines3 import PPO
     >>> from ballbeam_gym.sb3 import SB3VecEnv

@@ -5,6 +5,11 @@
     python scripts/benchmark.py --sections nmpc     # NMPC solve times (the mpc extra), about 1 minute
     python scripts/benchmark.py --sections suites   # the holdout suite for every built-in policy
     python scripts/benchmark.py --sections ray      # 1 against 2 local Ray workers (the ray extra)
+    python scripts/benchmark.py --sections layers   # Numba's threading layers, idle and loaded
+
+The vector section compares the vector env's step with the reference loop (the fastest plain
+compiled RK4 we could write, printed in the output) and a naive NumPy RK4, first idle, then with
+one busy process per core that the script starts itself and stops after (also on Ctrl-C).
 
 Every figure is a median over repeats; the env's step is quoted as a ratio to Gymnasium's
 Pendulum-v1 measured in the same run.
@@ -14,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import platform
 import sys
 from pathlib import Path
@@ -25,16 +31,20 @@ from ballbeam_gym.controllers import DSC, LQR, SMC, TSFADSC
 from tqdm import tqdm
 
 from ballbeam_gym.lab.benchmark import (
+    busy_cores,
     closed_loop_real_time_factor,
     env_step_vs_pendulum,
+    layer_probe_in_subprocess,
     pendulum_step_time,
     predict_cost,
     ray_scaling,
+    reference_loop_source,
     suite_wall_time,
-    vector_against_bare_kernel,
+    vector_against_references,
     vector_throughput,
 )
 from ballbeam_gym.lab.cli import positive_int
+from ballbeam_gym.threads import available_cpus, kernel_threads
 
 
 def _bar(items, desc):
@@ -42,7 +52,7 @@ def _bar(items, desc):
     return tqdm(items, desc=desc, leave=False, file=sys.stderr)
 
 
-SECTIONS = ("env", "controllers", "vector", "nmpc", "suites", "ray")
+SECTIONS = ("env", "controllers", "vector", "layers", "nmpc", "suites", "ray")
 
 
 def backends() -> list[str]:
@@ -90,11 +100,62 @@ def controllers_section(repeats: int) -> None:
     print()
 
 
+VECTOR_ROWS = (
+    ("reference", "reference loop: prange over rows, all threads"),
+    ("reference_1_thread", "reference loop, one thread"),
+    ("rows_major", "reference loop, state (n, 4)"),
+    ("fastmath", "reference loop, fastmath (round-off differs)"),
+    ("bare", "env's own RK4 over the rows alone"),
+    ("kernel", "env's compiled step alone"),
+    ("env_step", "env step, gym.make_vec, default threads"),
+    ("env_step_1_thread", "env step, threads=1"),
+    ("env_step_all_threads", "env step, all threads"),
+    ("numpy", "naive NumPy RK4 (integrator.integrate on arrays)"),
+)
+
+
+def _load_average() -> str:
+    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def vector_comparison(repeats: int, rows: int) -> None:
+    """The env's step against the reference loop and NumPy, idle and with every core busy."""
+    cores = available_cpus()
+    print(
+        f"## BallBeamVectorEnv.step against the reference loop and NumPy, {rows} rows of (7) at "
+        "1 ms, fixed voltages [targets: idle >= 0.8x the reference and >= 1.0x NumPy; "
+        "one busy process per core >= 1.0x NumPy]"
+    )
+    print(f"(kernel_threads() = {kernel_threads()}, Numba threading layer: {_layer()})")
+    print("The reference loop, as timed (ballbeam_gym.lab.benchmark):\n")
+    print("```python\n" + reference_loop_source() + "```\n")
+    for busy in (0, cores):
+        condition = "idle" if busy == 0 else f"{busy} busy processes (one per core), started here"
+        load = _load_average()
+        with busy_cores(busy):
+            pendulum = pendulum_step_time(calls=5000, repeats=3)
+            r = vector_against_references(rows, repeats=repeats)
+        print(
+            f"### {condition}: load average before {load}; Pendulum-v1 step {pendulum * 1e6:.1f} us; "
+            f"the env's default chose {r['threads']} thread(s)"
+        )
+        print("| | us per step | M rows/s | reference / this | this / NumPy (speed) |")
+        print("|---|---|---|---|---|")
+        for key, label in VECTOR_ROWS:
+            t = r[key]
+            print(
+                f"| {label} | {t * 1e6:.0f} | {rows / t / 1e6:.2f} | "
+                f"{r['reference'] / t:.2f} | {r['numpy'] / t:.2f} |"
+            )
+        print()
+
+
 def vector_section(repeats: int) -> None:
     print("## BallBeamVectorEnv env-steps per second (frame_skip 1, random actions, autoreset)")
     print(
         "[target: >= 10 million at 4096 envs; per env-step never slower than the single env from 64 envs]"
     )
+    print(f"(load average {_load_average()})")
     single = env_step_vs_pendulum(backend="auto", repeats=3)["ballbeam_s"]
     print(f"(single env, auto backend: {1 / single:,.0f} env-steps/s)")
     sizes = (1, 64, 1024, 4096, 16384)
@@ -113,16 +174,51 @@ def vector_section(repeats: int) -> None:
         )
     print()
     if "numba" not in backends():
+        print(
+            '(the comparison with the reference loop needs Numba: pip install "ballbeam-tsfadsc[fast]")\n'
+        )
         return
+    vector_comparison(repeats, 4096)
+
+
+def _layer() -> str:
+    import numba
+
+    try:
+        return numba.threading_layer()
+    except ValueError:  # no parallel kernel has run yet
+        return f"not chosen yet (NUMBA_THREADING_LAYER={numba.config.THREADING_LAYER})"
+
+
+def layers_section(repeats: int) -> None:
+    if "numba" not in backends():
+        print('(skipped: the threading layers need Numba, pip install "ballbeam-tsfadsc[fast]")\n')
+        return
+    cores = available_cpus()
     print(
-        "## BallBeamVectorEnv.step against a bare compiled RK4 loop, 4096 rows at equilibrium "
-        "[target: >= 0.8x the bare loop's throughput]"
+        "## Numba's threading layers: the env step at 4096 rows on 1 thread, on all threads, and "
+        "by the default choice, idle and with one busy process per core"
     )
-    print("| run | vector env step (us) | bare RK4 loop (us) | throughput ratio |")
-    print("|---|---|---|---|")
-    for i in _bar(range(3), "vector vs bare"):
-        r = vector_against_bare_kernel(repeats=repeats)
-        print(f"| {i + 1} | {r['vector_us']:.0f} | {r['bare_us']:.0f} | {r['ratio']:.2f} |")
+    print("(each layer in its own process: a process picks its layer once)")
+    print(
+        "| layer | condition | load average before | threads=1 (us) | all threads (us) "
+        "| default (us) | default chose |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for layer in ("workqueue", "omp", "tbb"):
+        for busy in (0, cores):
+            load = _load_average()
+            with busy_cores(busy):
+                r = layer_probe_in_subprocess(layer, repeats)
+            condition = "idle" if busy == 0 else f"{busy} busy"
+            if "error" in r:
+                print(f"| {layer} | {condition} | {load} | unavailable: {r['error']} | | | |")
+                break
+            print(
+                f"| {r['layer']} | {condition} | {load} | {r['env_step_1_thread'] * 1e6:.0f} | "
+                f"{r['env_step_all_threads'] * 1e6:.0f} | {r['env_step'] * 1e6:.0f} | "
+                f"{r['threads']} |"
+            )
     print()
 
 
@@ -227,6 +323,7 @@ def main(argv: list[str] | None = None) -> int:
             "env": env_section,
             "controllers": controllers_section,
             "vector": vector_section,
+            "layers": layers_section,
             "nmpc": nmpc_section,
             "suites": suites_section,
             "ray": ray_section,

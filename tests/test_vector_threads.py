@@ -157,11 +157,18 @@ def test_the_choice_follows_the_timings_and_probes_the_other_count():
         kernel._record(kernel._next(), 0.5)
     assert kernel._best == 2
     picks = [kernel._next() for _ in range(_PROBE_EVERY)]
-    assert picks.count(1) == 1 and picks[-1] == 1  # one probe of the other count per period
-    for _ in range(_SAMPLES):  # the cores get busy: the parallel step now waits for its threads
+    assert picks.count(1) == 1 and picks[-1] == 1  # one probe of the other count
+    kernel._record(1, 1.0)  # it confirms the choice: the next probe comes twice as late
+    picks = [kernel._next() for _ in range(2 * _PROBE_EVERY)]
+    assert picks.count(1) == 1 and picks[-1] == 1
+    for _ in range(
+        _SAMPLES // 2 + 1
+    ):  # the cores get busy: the parallel step waits for its threads
         kernel._record(2, 3.0)
-    kernel._record(1, 1.0)  # the next probe
-    assert kernel._best == 1
+    assert kernel._best == 1  # left within a few steps
+    assert kernel._interval == 2 * _PROBE_EVERY
+    kernel._record(2, 3.0)  # the next probe of 2 threads changes nothing, so it comes later still
+    assert kernel._best == 1 and kernel._interval == 4 * _PROBE_EVERY
 
 
 @pytest.mark.parametrize("threads", [0, -1, 2.5, True, "2", 10_000])

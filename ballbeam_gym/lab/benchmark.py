@@ -9,7 +9,9 @@ from __future__ import annotations
 import contextlib
 import functools
 import inspect
+import json
 import math
+import os
 import statistics
 import subprocess
 import sys
@@ -34,6 +36,8 @@ __all__ = [
     "busy_cores",
     "closed_loop_real_time_factor",
     "env_step_vs_pendulum",
+    "layer_probe",
+    "layer_probe_in_subprocess",
     "pendulum_step_time",
     "predict_cost",
     "ray_scaling",
@@ -465,6 +469,66 @@ def vector_against_references(
     for env in envs.values():
         env.close()
     return out
+
+
+def layer_probe(num_envs: int = 4096, calls: int = 100, repeats: int = 7) -> dict[str, Any]:
+    """The env's step with ``threads=1``, on all threads and by default, in this process's layer.
+
+    Returns:
+        Median wall time per step (s) of ``env_step_1_thread``, ``env_step_all_threads`` and
+        ``env_step``, the default's choice ``threads`` and Numba's ``layer``.
+    """
+    import gymnasium as gym
+
+    from .. import _numba
+    from ..threads import kernel_threads
+
+    most = min(kernel_threads(), numba.config.NUMBA_NUM_THREADS)
+    envs = {}
+    for name, threads in (
+        ("env_step", None),
+        ("env_step_1_thread", 1),
+        ("env_step_all_threads", most),
+    ):
+        envs[name] = gym.make_vec(
+            "BallBeam-v0", num_envs=num_envs, vectorization_mode="vector_entry_point",
+            x0=(0.2, 0.0, 0.0, 0.0), backend="numba", threads=threads,
+        )  # fmt: skip
+        envs[name].reset(seed=0)
+    actions = np.full((num_envs, 1), 2.1437)
+    fns = {name: functools.partial(env.step, actions) for name, env in envs.items()}
+    for _ in range(2 * _numba._SAMPLES + 10):
+        for fn in fns.values():
+            fn()
+    out: dict[str, Any] = dict(_interleaved(fns, calls, repeats))
+    out["threads"] = envs["env_step"].unwrapped.threads
+    out["layer"] = numba.threading_layer()
+    return out
+
+
+def layer_probe_in_subprocess(layer: str, repeats: int = 7) -> dict[str, Any]:
+    """:func:`layer_probe` in a new process on Numba's threading layer ``layer``.
+
+    The ``tbb`` package installs ``libtbb.so.12`` into ``<prefix>/lib``, which the loader does not
+    search inside a virtual environment; the probe adds it to ``LD_LIBRARY_PATH``.
+
+    Returns:
+        The probe's result, or ``{"error": message}`` when the layer cannot load.
+    """
+    env = {**os.environ, "NUMBA_THREADING_LAYER": layer}
+    lib = os.path.join(sys.prefix, "lib")
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (lib, env.get("LD_LIBRARY_PATH")) if p)
+    code = (
+        "import json; from ballbeam_gym.lab.benchmark import layer_probe; "
+        f"print(json.dumps(layer_probe(repeats={int(repeats)})))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
+    )
+    if done.returncode != 0:
+        lines = [line for line in done.stderr.splitlines() if line.strip()]
+        return {"error": lines[-1] if lines else f"exit code {done.returncode}"}
+    return json.loads(done.stdout.splitlines()[-1])
 
 
 def _kernel_arguments(venv: BallBeamVectorEnv, u: np.ndarray) -> tuple[Any, ...]:
