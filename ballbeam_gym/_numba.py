@@ -5,6 +5,10 @@ of :mod:`ballbeam_gym._xp` are registered with Numba, the equation modules' func
 registered as jit-able as they are, and :func:`ballbeam_gym.integrator.integrate` is compiled
 unchanged. The results equal the pure-Python ones (the tests compare them); only the speed differs.
 Compilation takes a few seconds once per process, on first use.
+
+The vector env's kernels (:func:`kernels`) are compiled for the env's model, so that LLVM keeps
+only that model's branches, and :class:`StepKernel` runs them on the thread count that is fastest
+on the machine at the time (see docs/performance.md).
 """
 
 from __future__ import annotations
@@ -95,9 +99,8 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
     literals (see :func:`_register`), and LLVM then drops the other models' branches from every RK4
     stage and inlines the model's equations. Its step first checks that every row has that model
     and returns False, having changed nothing, when one has not (its integration alone leaves that
-    check to its caller).
-    With ``None``, each row's model is read at run time. Both compute the same operations in the
-    same order, so the results are identical; only the speed differs.
+    check to its caller). With ``None``, each row's model is read at run time. Both compute the same
+    operations in the same order, so the results are identical; only the speed differs.
     """
     if code is None:
 
