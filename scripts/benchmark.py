@@ -139,13 +139,19 @@ def vector_comparison(repeats: int, rows: int) -> None:
             f"### {condition}: load average before {load}; Pendulum-v1 step {pendulum * 1e6:.1f} us; "
             f"the env's default chose {r['threads']} thread(s)"
         )
-        print("| | us per step | M rows/s | reference / this | this / NumPy (speed) |")
+        # On busy cores the reference's one-thread variant can beat its parallel self: the ratio
+        # is to the faster of the two, the fastest plain loop of this run.
+        fastest = min(r["reference"], r["reference_1_thread"])
+        print(
+            "| | us per step | M rows/s | fastest reference loop / this (speed) "
+            "| this / NumPy (speed) |"
+        )
         print("|---|---|---|---|---|")
         for key, label in VECTOR_ROWS:
             t = r[key]
             print(
                 f"| {label} | {t * 1e6:.0f} | {rows / t / 1e6:.2f} | "
-                f"{r['reference'] / t:.2f} | {r['numpy'] / t:.2f} |"
+                f"{fastest / t:.2f} | {r['numpy'] / t:.2f} |"
             )
         print()
 

@@ -16,7 +16,6 @@ import statistics
 import subprocess
 import sys
 import time
-import types
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -281,12 +280,9 @@ def reference_loops() -> dict[str, Callable[..., None]]:
     to C order: rows contiguous); ``"fastmath"`` the reference with LLVM's fast-math flags (not the
     same results: round-off differs). Numba compiles each on first call.
     """
-    rhs = numba.njit(_rhs_7)
-    glob = {**_reference_rows.__globals__, "_rhs_7": rhs}
+    from numba.extending import register_jitable
 
-    def compiled(**options: Any) -> Callable[..., None]:
-        fn = types.FunctionType(_reference_rows.__code__, glob, "_reference_rows")
-        return numba.njit(**options)(fn)
+    register_jitable(_rhs_7)
 
     def rows_major(
         x: np.ndarray, u: np.ndarray, A: float, g: float, J0: float, m_B: float, C: float,
@@ -296,14 +292,14 @@ def reference_loops() -> dict[str, Callable[..., None]]:
         for i in numba.prange(x.shape[0]):
             x1, x2, x3, x4, ui = x[i, 0], x[i, 1], x[i, 2], x[i, 3], u[i]
             p = (A, g, J0, m_B, C, D, E, F, G, k, x3_stop)
-            a1, a2, a3, a4 = rhs(x1, x2, x3, x4, ui, *p)
-            b1, b2, b3, b4 = rhs(
+            a1, a2, a3, a4 = _rhs_7(x1, x2, x3, x4, ui, *p)
+            b1, b2, b3, b4 = _rhs_7(
                 x1 + half * a1, x2 + half * a2, x3 + half * a3, x4 + half * a4, ui, *p
             )
-            c1, c2, c3, c4 = rhs(
+            c1, c2, c3, c4 = _rhs_7(
                 x1 + half * b1, x2 + half * b2, x3 + half * b3, x4 + half * b4, ui, *p
             )
-            d1, d2, d3, d4 = rhs(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, ui, *p)
+            d1, d2, d3, d4 = _rhs_7(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, ui, *p)
             x1 = x1 + sixth * (a1 + 2.0 * (b1 + c1) + d1)
             x2 = x2 + sixth * (a2 + 2.0 * (b2 + c2) + d2)
             x3 = x3 + sixth * (a3 + 2.0 * (b3 + c3) + d3)
@@ -315,10 +311,10 @@ def reference_loops() -> dict[str, Callable[..., None]]:
             x[i, 0], x[i, 1], x[i, 2], x[i, 3] = x1, x2, x3, x4
 
     return {
-        "reference": compiled(parallel=True),
-        "serial": compiled(),
+        "reference": numba.njit(parallel=True)(_reference_rows),
+        "serial": numba.njit(_reference_rows),
         "rows_major": numba.njit(parallel=True)(rows_major),
-        "fastmath": compiled(parallel=True, fastmath=True),
+        "fastmath": numba.njit(parallel=True, fastmath=True)(_reference_rows),
     }
 
 
