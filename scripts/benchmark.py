@@ -1,6 +1,6 @@
 """Speed of the env, the controllers and the vector env (issue targets in brackets).
 
-    python scripts/benchmark.py                     # everything, about 4 minutes on 2 cores
+    python scripts/benchmark.py                     # the default sections: env controllers vector nmpc
     python scripts/benchmark.py --sections env vector --repeats 5
     python scripts/benchmark.py --sections nmpc     # NMPC solve times (the mpc extra), about 1 minute
     python scripts/benchmark.py --sections suites   # the holdout suite for every built-in policy
@@ -107,6 +107,7 @@ VECTOR_ROWS = (
     ("fastmath", "reference loop, fastmath (round-off differs)"),
     ("bare", "env's own RK4 over the rows alone"),
     ("kernel", "env's compiled step alone"),
+    ("kernel_any_model", "the same, compiled for any model"),
     ("env_step", "env step, gym.make_vec, default threads"),
     ("env_step_1_thread", "env step, threads=1"),
     ("env_step_all_threads", "env step, all threads"),

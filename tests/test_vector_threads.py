@@ -270,6 +270,23 @@ def test_busy_cores_stop_on_an_exception():
             pass
 
 
+@needs_numba
+@pytest.mark.slow
+def test_the_benchmark_compares_both_conditions_and_stops_its_busy_processes():
+    import subprocess
+
+    script = Path(__file__).parents[1] / "scripts" / "benchmark.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--sections", "vector", "--repeats", "1"],
+        capture_output=True, text=True, check=True, timeout=1800,
+    )  # fmt: skip
+    assert "### idle: load average before" in done.stdout
+    assert "busy processes (one per core), started here" in done.stdout
+    assert "def _reference_rows(" in done.stdout
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True, check=True)
+    assert "os.getppid() == parent" not in ps.stdout
+
+
 def _record() -> None:
     GOLDEN.parent.mkdir(exist_ok=True)
     data = {name: trajectory_digests(name, backend="python") for name in _scenarios()}

@@ -381,7 +381,8 @@ def vector_against_references(
       its variants ``reference_1_thread``, ``rows_major``, ``fastmath``;
     * ``bare``: the env's own compiled RK4 over the rows and nothing else (no observations, rewards,
       flags), on as many threads as the env's last step used;
-    * ``kernel``: the env's compiled step alone (what ``step`` calls);
+    * ``kernel``: the env's compiled step alone (what ``step`` calls), and ``kernel_any_model``
+      the same for rows of any model (the kernel that reads each row's model), on as many threads;
     * ``env_step``: ``step`` of ``gym.make_vec("BallBeam-v0", vectorization_mode="vector_entry_point")``
       with its default threads, and ``env_step_1_thread``, ``env_step_all_threads`` fixed;
     * ``numpy``: :func:`ballbeam_gym.integrator.integrate` on arrays of the rows, one thread.
@@ -427,6 +428,8 @@ def vector_against_references(
     tick_np = np.zeros(num_envs, dtype=np.int64)
     none = (np.zeros(num_envs, dtype=np.int64),) * 2 + (np.zeros(num_envs),)
     kernel_args = _kernel_arguments(venv, u)
+    any_model_args = _kernel_arguments(venv, u)
+    any_model = _numba.kernels(None)
 
     def numpy_step() -> None:
         columns[:] = integrate(
@@ -454,6 +457,9 @@ def vector_against_references(
             p.x3_stop,
         ),
         "kernel": lambda: venv._kernel(*kernel_args),
+        "kernel_any_model": lambda: (
+            any_model.step_serial if venv.threads == 1 else any_model.step_parallel
+        )(venv.threads, *any_model_args),
         **{name: functools.partial(env.step, actions) for name, env in envs.items()},
         "numpy": numpy_step,
     }
