@@ -5,13 +5,20 @@ of :mod:`ballbeam_gym._xp` are registered with Numba, the equation modules' func
 registered as jit-able as they are, and :func:`ballbeam_gym.integrator.integrate` is compiled
 unchanged. The results equal the pure-Python ones (the tests compare them); only the speed differs.
 Compilation takes a few seconds once per process, on first use.
+
+The vector env's kernels (:func:`kernels`) are compiled for the env's model, so that LLVM keeps
+only that model's branches, and :class:`StepKernel` runs them on the thread count that is fastest
+on the machine at the time (see docs/performance.md).
 """
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
-from typing import Any
+import time
+from collections import deque
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -19,8 +26,9 @@ from numba.extending import overload, register_jitable
 
 from . import _xp, dynamics, fuzzy, integrator, transition
 from .params import Coefficients
+from .threads import kernel_threads
 
-__all__ = ["PARALLEL_MIN_ROWS", "integrate_scalar", "step_rows"]
+__all__ = ["PARALLEL_MIN_ROWS", "Kernels", "StepKernel", "integrate_scalar", "kernels"]
 
 
 def _register() -> None:
@@ -47,8 +55,25 @@ def _register() -> None:
     overload(_xp.sign)(sign_impl)
     for module in (dynamics, fuzzy, integrator, transition):
         for _, func in inspect.getmembers(module, inspect.isfunction):
-            if func.__module__ == module.__name__:
+            if func.__module__ != module.__name__:
+                continue
+            if next(iter(inspect.signature(func).parameters), None) == "model":
+                _register_preferring_literals(func)
+            else:
                 register_jitable(func)
+
+
+def _register_preferring_literals(func: Any) -> None:
+    """Register ``func`` as jit-able, typed with literal arguments where the caller has them.
+
+    The integrator's functions take the model code first; called with a constant code they are
+    compiled for that model alone (see :func:`_kernel_source`).
+    """
+
+    def typer(*args: Any, **kwargs: Any) -> Any:
+        return func
+
+    overload(func, prefer_literal=True, strict=False)(typer)
 
 
 _register()
@@ -57,136 +82,305 @@ _register()
 integrate_scalar = numba.njit(integrator.integrate)
 
 
-@register_jitable
-def _row_coefficients(c: Coefficients, i: int) -> Coefficients:  # pragma: no cover - compiled
-    """Row i of coefficients held as arrays, one value per row."""
+@register_jitable(inline="always")
+def _row_coefficients(c: np.ndarray, i: int) -> Coefficients:  # pragma: no cover - compiled
+    """Row i of the coefficients held as a table ``(13, n)``, one column per row."""
     return Coefficients(
-        c.A[i], c.J0[i], c.m_B[i], c.C[i], c.D[i], c.E[i], c.F[i], c.G[i], c.g[i], c.l[i],
-        c.l_over_d[i], c.inv_m_eff[i], c.J_m_n2[i],
+        c[0, i], c[1, i], c[2, i], c[3, i], c[4, i], c[5, i], c[6, i], c[7, i], c[8, i], c[9, i],
+        c[10, i], c[11, i], c[12, i],
     )  # fmt: skip
 
 
-def _step_rows(
-    model: np.ndarray,
-    x: np.ndarray,
-    u: np.ndarray,
-    tick: np.ndarray,
-    n_ticks: int,
-    start: np.ndarray,
-    end: np.ndarray,
-    force: np.ndarray,
-    c: Coefficients,
-    omega: float,
-    h: float,
-    x3_stop: float,
-    target: np.ndarray,
-    horizon_ticks: int,
-    l: float,  # noqa: E741
-    u_max: float,
-    w: tuple[float, float, float, float, float, float],
-    low: np.ndarray,
-    high: np.ndarray,
-    obs: np.ndarray,
-    rewards: np.ndarray,
-    flags: np.ndarray,
-    applied: np.ndarray,
-    reason: np.ndarray,
-    t: np.ndarray,
-) -> None:  # pragma: no cover - compiled
-    """One control period of every row, in place: the vector env's step on Numba.
+def _kernel_source(code: int | None) -> tuple[Any, Any]:
+    """The vector env's kernels (Python functions for Numba), for model ``code`` or for any model.
 
-    Row i clips its voltage ``u[i]`` to the supply (the applied voltage goes to ``applied[i]``),
-    runs :func:`~ballbeam_gym.integrator.integrate` of model ``model[i]`` on ``x[:, i]`` (shape
-    ``(4, n)``) with ``tick[i]``, the disturbance ``(start[i], end[i], force[i])`` and the i-th
-    entry of every field of ``c``, advances ``tick[i]`` (its time to ``t[i]``), then writes the
-    row's observation, reward, flags (``terminated, truncated, on_stop, non_finite, clipped, done``)
-    and termination code (``reason[i]``: 0, 1 ball off the beam, 2 non-finite) by
-    :func:`~ballbeam_gym.transition.step_outcome` and :func:`~ballbeam_gym.transition.observation`.
-    A row whose state turns non-finite keeps its last finite state and terminates, as in the env.
+    With a ``code``, every row is integrated by :func:`~ballbeam_gym.integrator.integrate` called
+    with that constant: Numba types it as a literal, the model functions are registered to prefer
+    literals (see :func:`_register`), and LLVM then drops the other models' branches from every RK4
+    stage and inlines the model's equations. Its step first checks that every row has that model
+    and returns False, having changed nothing, when one has not (its integration alone leaves that
+    check to its caller). With ``None``, each row's model is read at run time. Both compute the same
+    operations in the same order, so the results are identical; only the speed differs.
     """
-    for i in numba.prange(x.shape[1]):
-        ci = _row_coefficients(c, i)
-        ui = min(max(u[i], -u_max), u_max)
-        applied[i] = ui
-        x1, x2, x3, x4, stop_ticks = integrator.integrate(
-            model[i], x[0, i], x[1, i], x[2, i], x[3, i], ui, tick[i], n_ticks,
-            (start[i], end[i], force[i]), ci, omega, h, x3_stop, None,
-        )  # fmt: skip
-        tick[i] += n_ticks
-        t[i] = tick[i] * h
-        if math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3) and math.isfinite(x4):
+    if code is None:
+
+        @register_jitable(inline="always")
+        def integrate_row(
+            model: int,
+            x1: float,
+            x2: float,
+            x3: float,
+            x4: float,
+            u: float,
+            tick: int,
+            n_ticks: int,
+            disturbance: Any,
+            c: Coefficients,
+            omega: float,
+            h: float,
+            x3_stop: float,
+        ) -> tuple[float, float, float, float, int]:  # pragma: no cover - compiled
+            return integrator.integrate(
+                model, x1, x2, x3, x4, u, tick, n_ticks, disturbance, c, omega, h, x3_stop, None
+            )  # fmt: skip
+
+    else:
+
+        @register_jitable(inline="always")
+        def integrate_row(
+            model: int,
+            x1: float,
+            x2: float,
+            x3: float,
+            x4: float,
+            u: float,
+            tick: int,
+            n_ticks: int,
+            disturbance: Any,
+            c: Coefficients,
+            omega: float,
+            h: float,
+            x3_stop: float,
+        ) -> tuple[float, float, float, float, int]:  # pragma: no cover - compiled
+            return integrator.integrate(
+                code, x1, x2, x3, x4, u, tick, n_ticks, disturbance, c, omega, h, x3_stop, None
+            )  # fmt: skip
+
+    def step_rows(
+        threads: int,
+        model: np.ndarray,
+        x: np.ndarray,
+        u: np.ndarray,
+        tick: np.ndarray,
+        n_ticks: int,
+        start: np.ndarray,
+        end: np.ndarray,
+        force: np.ndarray,
+        c: np.ndarray,
+        omega: float,
+        h: float,
+        x3_stop: float,
+        target: np.ndarray,
+        horizon_ticks: int,
+        l: float,  # noqa: E741
+        u_max: float,
+        w: tuple[float, ...],
+        low: np.ndarray,
+        high: np.ndarray,
+        obs: np.ndarray,
+        rewards: np.ndarray,
+        flags: np.ndarray,
+        applied: np.ndarray,
+        reason: np.ndarray,
+        t: np.ndarray,
+    ) -> bool:  # pragma: no cover - compiled
+        if code is not None:
+            for i in range(x.shape[1]):
+                if model[i] != code:
+                    return False  # nothing changed: the caller runs the kernels for any model
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        for i in numba.prange(x.shape[1]):  # a plain range where compiled without parallel=True
+            ui = min(max(u[i], -u_max), u_max)
+            applied[i] = ui
+            x1, x2, x3, x4, stop_ticks = integrate_row(
+                model[i], x[0, i], x[1, i], x[2, i], x[3, i], ui, tick[i], n_ticks,
+                (start[i], end[i], force[i]), _row_coefficients(c, i), omega, h, x3_stop,
+            )  # fmt: skip
+            tick[i] += n_ticks
+            t[i] = tick[i] * h
+            if math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3) and math.isfinite(x4):
+                x[0, i] = x1
+                x[1, i] = x2
+                x[2, i] = x3
+                x[3, i] = x4
+                r, terminated, truncated, on_stop = transition.step_outcome(
+                    x1, stop_ticks / n_ticks, target[i], ui, tick[i], horizon_ticks, l, u_max, w
+                )
+                flags[3, i] = False
+                reason[i] = 1 if terminated else 0
+            else:
+                x1, x2, x3, x4 = x[0, i], x[1, i], x[2, i], x[3, i]
+                r, terminated, truncated, on_stop = -w[5], True, False, stop_ticks > 0
+                flags[3, i] = True
+                reason[i] = 2
+            rewards[i] = r
+            flags[0, i] = terminated
+            flags[1, i] = truncated
+            flags[2, i] = on_stop
+            flags[5, i] = terminated or truncated
+            flags[4, i] = not (
+                low[0] <= x1 <= high[0] and low[1] <= x2 <= high[1] and low[2] <= x3 <= high[2]
+                and low[3] <= x4 <= high[3]
+            )  # fmt: skip
+            o = transition.observation(x1, x2, x3, x4, target[i], low, high)
+            for k in range(5):
+                obs[i, k] = o[k]
+        numba.set_num_threads(previous)
+        return True
+
+    def integrate_rows(
+        threads: int,
+        model: np.ndarray,
+        x: np.ndarray,
+        u: np.ndarray,
+        tick: np.ndarray,
+        n_ticks: int,
+        start: np.ndarray,
+        end: np.ndarray,
+        force: np.ndarray,
+        c: np.ndarray,
+        omega: float,
+        h: float,
+        x3_stop: float,
+    ) -> None:  # pragma: no cover - compiled
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        for i in numba.prange(x.shape[1]):
+            x1, x2, x3, x4, _ = integrate_row(
+                model[i], x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
+                (start[i], end[i], force[i]), _row_coefficients(c, i), omega, h, x3_stop,
+            )  # fmt: skip
             x[0, i] = x1
             x[1, i] = x2
             x[2, i] = x3
             x[3, i] = x4
-            r, terminated, truncated, on_stop = transition.step_outcome(
-                x1, stop_ticks / n_ticks, target[i], ui, tick[i], horizon_ticks, l, u_max, w
-            )
-            flags[3, i] = False
-            reason[i] = 1 if terminated else 0
-        else:
-            x1, x2, x3, x4 = x[0, i], x[1, i], x[2, i], x[3, i]
-            r, terminated, truncated, on_stop = -w[5], True, False, stop_ticks > 0
-            flags[3, i] = True
-            reason[i] = 2
-        rewards[i] = r
-        flags[0, i] = terminated
-        flags[1, i] = truncated
-        flags[2, i] = on_stop
-        flags[5, i] = terminated or truncated
-        flags[4, i] = not (
-            low[0] <= x1 <= high[0] and low[1] <= x2 <= high[1] and low[2] <= x3 <= high[2]
-            and low[3] <= x4 <= high[3]
-        )  # fmt: skip
-        o = transition.observation(x1, x2, x3, x4, target[i], low, high)
-        for k in range(5):
-            obs[i, k] = o[k]
+            tick[i] += n_ticks
+        numba.set_num_threads(previous)
+
+    return step_rows, integrate_rows
 
 
-#: The vector env's step on one thread; small batches, where waking threads costs more than it saves.
-step_rows_serial = numba.njit(_step_rows)
-#: The vector env's step with the rows spread over the CPU's cores (Numba's ``prange``).
-step_rows_parallel = numba.njit(parallel=True)(_step_rows)
-#: Batches of at least this many rows use :data:`step_rows_parallel`.
-PARALLEL_MIN_ROWS = 512
+class Kernels(NamedTuple):
+    """The compiled kernels of one model (see :func:`kernels`).
 
-
-def step_rows(*args: Any) -> None:
-    """:func:`_step_rows` on one thread or on all cores, by the number of rows."""
-    kernel = step_rows_parallel if args[1].shape[1] >= PARALLEL_MIN_ROWS else step_rows_serial
-    kernel(*args)
-
-
-def _integrate_rows(
-    model: np.ndarray,
-    x: np.ndarray,
-    u: np.ndarray,
-    tick: np.ndarray,
-    n_ticks: int,
-    start: np.ndarray,
-    end: np.ndarray,
-    force: np.ndarray,
-    c: Coefficients,
-    omega: float,
-    h: float,
-    x3_stop: float,
-) -> None:  # pragma: no cover - compiled
-    """Only the integration of :func:`_step_rows`: the benchmark's bare compiled RK4 loop.
-
-    No observations, rewards, flags or resets; the reference the vector env is measured against.
+    ``step_serial`` and ``step_parallel`` take ``(threads, model, x, u, tick, n_ticks, start, end,
+    force, c, omega, h, x3_stop, target, horizon_ticks, l, u_max, w, low, high, obs, rewards,
+    flags, applied, reason, t)`` (``threads`` 1 for the serial one): row i clips its voltage
+    ``u[i]`` to the supply (the applied voltage goes to ``applied[i]``), runs
+    :func:`~ballbeam_gym.integrator.integrate` of model ``model[i]`` on ``x[:, i]`` (shape
+    ``(4, n)``) with ``tick[i]``, the disturbance ``(start[i], end[i], force[i])`` and column i of
+    the coefficient table ``c`` (``(13, n)``, the fields of
+    :class:`~ballbeam_gym.params.Coefficients` in order), advances ``tick[i]`` (its time to
+    ``t[i]``), then writes the row's observation, reward, flags (``terminated, truncated, on_stop,
+    non_finite, clipped, done``) and termination code (``reason[i]``: 0, 1 ball off the beam, 2
+    non-finite) by :func:`~ballbeam_gym.transition.step_outcome` and
+    :func:`~ballbeam_gym.transition.observation`. A row whose state turns non-finite keeps its last
+    finite state and terminates, as in the env. ``integrate_parallel(threads, model, x, u, tick,
+    n_ticks, start, end, force, c, omega, h, x3_stop)`` is the integration alone, the benchmark's
+    bare compiled loop.
     """
-    for i in numba.prange(x.shape[1]):
-        ci = _row_coefficients(c, i)
-        x1, x2, x3, x4, _ = integrator.integrate(
-            model[i], x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
-            (start[i], end[i], force[i]), ci, omega, h, x3_stop, None,
-        )  # fmt: skip
-        x[0, i] = x1
-        x[1, i] = x2
-        x[2, i] = x3
-        x[3, i] = x4
-        tick[i] += n_ticks
+
+    step_serial: Any
+    step_parallel: Any
+    integrate_parallel: Any
 
 
-#: :func:`_integrate_rows` on all cores.
-integrate_rows = numba.njit(parallel=True)(_integrate_rows)
+@functools.cache
+def kernels(code: int | None) -> Kernels:
+    """The compiled kernels for rows that all have model ``code``, or (``None``) any models.
+
+    Built once per process and code; Numba compiles each kernel on its first call, a few seconds.
+    The serial and the parallel step are the same function, compiled without and with
+    ``parallel=True``.
+    """
+    step_rows, integrate_rows = _kernel_source(code)
+    return Kernels(
+        numba.njit(step_rows),
+        numba.njit(parallel=True)(step_rows),
+        numba.njit(parallel=True)(integrate_rows),
+    )
+
+
+#: Batches of fewer rows always run on one thread: waking threads costs more than they save.
+PARALLEL_MIN_ROWS = 512
+#: Timings kept per thread count; the choice compares their medians.
+_SAMPLES = 5
+#: The steps between two timings of the thread count not in use, at first and after every change of
+#: choice; each probe that confirms the choice doubles the interval, up to :data:`_PROBE_MAX`. The
+#: choice follows the machine's load, and a count that loses by far (OpenMP's spinning threads on
+#: busy cores) costs little.
+_PROBE_EVERY = 128
+_PROBE_MAX = 8192
+
+
+class StepKernel:
+    """The vector env's step on Numba, on the thread count that is fastest on this machine now.
+
+    A step whose rows all have the env's model runs the kernels compiled for that model; a step
+    with rows of other models (per-row models, ``model_mix``, a ``model`` reset option) runs the
+    kernels that read each row's model. Each is compiled on first use.
+
+    With ``threads=None``, batches of at least :data:`PARALLEL_MIN_ROWS` rows time both one
+    thread and :func:`~ballbeam_gym.threads.kernel_threads` threads: the first steps alternate
+    between them until each has :data:`_SAMPLES` timings, then the count whose last
+    :data:`_SAMPLES` timings have the lower median runs (so a count that slows down is left within
+    a few steps), and every :data:`_PROBE_EVERY` steps (more rarely while it keeps losing) the
+    other one runs once. On
+    an idle machine all the cores win; when other processes hold the cores (a learner's threads, a
+    second experiment, vector-env workers), one thread wins, because a parallel step waits at its
+    end for a thread the scheduler has put aside. The timing is a ``perf_counter`` around the call;
+    the results are the same on any thread count.
+
+    Args:
+        model: the env's model code.
+        rows: the env's rows.
+        threads: ``None`` to choose as above, or a fixed count (1: the serial kernel).
+
+    Attributes:
+        choices: the thread counts it chooses from.
+        threads: the thread count of the last step.
+    """
+
+    def __init__(self, model: int, rows: int, threads: int | None) -> None:
+        self._model = model
+        most = min(kernel_threads(), numba.config.NUMBA_NUM_THREADS)
+        if threads is not None:
+            self.choices: tuple[int, ...] = (threads,)
+        elif rows < PARALLEL_MIN_ROWS or most == 1:
+            self.choices = (1,)
+        else:
+            self.choices = (1, most)
+        self._timings: dict[int, deque[float]] = {k: deque(maxlen=_SAMPLES) for k in self.choices}
+        self._calls = 0
+        self._interval = _PROBE_EVERY
+        self._best: int | None = None if len(self.choices) > 1 else self.choices[0]
+        self.threads = self.choices[0]
+
+    def _next(self) -> int:
+        """The thread count of the next step."""
+        if len(self.choices) == 1:
+            return self.choices[0]
+        if self._best is None:  # still timing every choice
+            return min(self.choices, key=lambda k: len(self._timings[k]))
+        self._calls += 1
+        if self._calls >= self._interval:
+            self._calls = 0
+            return next(k for k in self.choices if k != self._best)
+        return self._best
+
+    def _record(self, threads: int, seconds: float) -> None:
+        """Keep a timing and choose again (medians of the last few timings of each count)."""
+        timings = self._timings
+        timings[threads].append(seconds)
+        if all(len(timings[k]) == _SAMPLES for k in self.choices):
+            best = min(self.choices, key=lambda k: sorted(timings[k])[_SAMPLES // 2])
+            if self._best is not None and threads != self._best:  # a probe
+                self._interval = (
+                    min(2 * self._interval, _PROBE_MAX) if best == self._best else _PROBE_EVERY
+                )
+            self._best = best
+
+    def __call__(self, *args: Any) -> None:
+        """One step of every row in place (the arguments of :class:`Kernels`' steps after ``threads``)."""
+        threads = self.threads = self._next()
+        start = time.perf_counter()
+        if not self._run(kernels(self._model), threads, args):
+            self._run(kernels(None), threads, args)
+        if len(self.choices) > 1:
+            self._record(threads, time.perf_counter() - start)
+
+    @staticmethod
+    def _run(compiled: Kernels, threads: int, args: tuple[Any, ...]) -> bool:
+        kernel = compiled.step_serial if threads == 1 else compiled.step_parallel
+        return kernel(threads, *args)

@@ -16,6 +16,11 @@ an algorithm logs ``rollout/ep_rew_mean`` and ``rollout/ep_len_mean`` without a 
 in ``VecMonitor`` (as SB3's examples do) nothing is counted twice: ``VecMonitor`` replaces the
 entry with its own, of the same episode.
 
+The vector env's compiled kernel picks its threads as it runs (``threads=`` fixes them; see
+:mod:`ballbeam_gym.threads`). Inside Stable-Baselines3's ``SubprocVecEnv`` workers, or any worker
+process started by :mod:`multiprocessing`, it runs on one thread by default: the workers already
+share the cores.
+
 Example:
     >>> from stable_baselines3 import PPO
     >>> from ballbeam_gym.sb3 import SB3VecEnv

@@ -200,6 +200,52 @@ def _draw_delay(rng: np.random.Generator, low: int, high: int) -> int:
     return int(rng.integers(low, high, endpoint=True))
 
 
+#: The keys of the reset option ``"rig"``: an episode's rig fixed instead of drawn.
+RIG_OPTION_KEYS = ("noise", "delay_steps")
+
+
+def _rig_option(options: Mapping[str, Any] | None, key: str) -> tuple[Any, dict[str, Any] | None]:
+    """Take ``options["rig"][key]`` out of the reset options.
+
+    Returns:
+        ``(value or None, options without it)``: the options to pass on (``"rig"`` dropped once
+        empty), never the caller's dict.
+    """
+    if options is None or "rig" not in options:
+        return None, None if options is None else dict(options)
+    rig = options["rig"]
+    if not isinstance(rig, Mapping) or not set(rig) <= set(RIG_OPTION_KEYS):
+        extra = sorted(set(rig) - set(RIG_OPTION_KEYS)) if isinstance(rig, Mapping) else None
+        raise ValueError(
+            f"options['rig'] must be a mapping with keys among {list(RIG_OPTION_KEYS)}, got "
+            f"{describe(rig) if extra is None else f'the unknown key(s) {extra}'}"
+        )
+    rest = {k: v for k, v in rig.items() if k != key}
+    out = {k: v for k, v in options.items() if k != "rig"}
+    if rest:
+        out["rig"] = rest
+    return rig.get(key), out
+
+
+def _episode_delay(value: Any, line_length: int) -> int:
+    """An episode's fixed delay (samples) from the reset option, within the delay line."""
+    return integer(
+        value, "options['rig']['delay_steps']", low=0, high=line_length,
+        why="the wrapper's delay line: delay_steps (or the top of its range)",
+    )  # fmt: skip
+
+
+def _episode_noise(value: Any, noisy: bool) -> bool:
+    """Whether an episode's readings are noisy, from the reset option; needs a noisy wrapper."""
+    on = flag(value, "options['rig']['noise']")
+    if on and not noisy:
+        raise ValueError(
+            "options['rig']['noise'] = True needs a wrapper built with noise=True (and a "
+            "position_noise_std > 0)"
+        )
+    return on
+
+
 @functools.cache
 def _encoder_rows() -> Any:
     """:func:`encoder_angle` compiled over rows by Numba, or None without Numba.
@@ -435,12 +481,23 @@ class RigSensors(_SensorSettings, gym.ObservationWrapper, gym.utils.RecordConstr
         """The beam angle from the motor encoder's counts (rad)."""
         return encoder_angle(float(x3), self._l_over_d, self._d_over_l, self._count)
 
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset the env and the velocity estimators (they start at 0)."""
-        obs, info = self.env.reset(**kwargs)
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the env and the velocity estimators (they start at 0).
+
+        ``options["rig"]["noise"]`` (a bool) fixes whether this episode's readings are noisy
+        instead of drawing it (``noise_probability``); True needs ``noise=True``. The other
+        options go to the env.
+        """
+        fixed, options = _rig_option(options, "noise")
+        episode_noisy = None if fixed is None else _episode_noise(fixed, self._noisy)
+        obs, info = self.env.reset(seed=seed, options=options)
         self._previous = None
         self._velocity = (0.0, 0.0)
-        self._episode_noisy = self._draw_noisy(self.np_random)
+        self._episode_noisy = (
+            self._draw_noisy(self.np_random) if episode_noisy is None else episode_noisy
+        )
         info["true_observation"] = obs
         return self.observation(obs), info
 
@@ -507,10 +564,20 @@ class RigActuator(_ActuatorSettings, gym.ActionWrapper, gym.utils.RecordConstruc
         """Saturation, dead zone and the duty grid (V)."""
         return pwm_voltage(float(u), self.u_max, self.dead_zone, self.voltage_lsb)
 
-    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
-        """Reset the env, draw the episode's delay (for a range) and empty the delay line."""
-        obs, info = self.env.reset(**kwargs)
-        if self._delay_range is not None:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Reset the env, draw the episode's delay (for a range) and empty the delay line.
+
+        ``options["rig"]["delay_steps"]`` (an integer in ``[0, len(line)]``) fixes the episode's
+        delay instead of drawing it. The other options go to the env.
+        """
+        fixed, options = _rig_option(options, "delay_steps")
+        delay = None if fixed is None else _episode_delay(fixed, self._line_length)
+        obs, info = self.env.reset(seed=seed, options=options)
+        if delay is not None:
+            self.delay = delay
+        elif self._delay_range is not None:
             self.delay = _draw_delay(self.np_random, *self._delay_range)
         self._line = (0.0,) * self._line_length
         return obs, info
@@ -661,11 +728,17 @@ class RigVectorWrapper(_SensorSettings, _ActuatorSettings, VectorWrapper):
             ``(observations, infos)``: measured observations (rows not reset keep their last
             ones) and the env's infos with ``true_observation``.
         """
+        fixed_noise, options = _rig_option(options, "noise")
+        fixed_delay, options = _rig_option(options, "delay_steps")
+        noise = self._per_row(fixed_noise, "noise", lambda v: _episode_noise(v, self._noisy))
+        delay = self._per_row(
+            fixed_delay, "delay_steps", lambda v: _episode_delay(v, self._line_length)
+        )
         obs, infos = self.env.reset(seed=seed, options=options)
         mask = None if options is None else options.get("reset_mask")
         rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
         self._obs = self._obs.copy()
-        self._obs[rows] = self._begin(rows, obs)
+        self._obs[rows] = self._begin(rows, obs, noise, delay)
         self._ended[rows] = False
         self._started = True
         return self._obs, self._with_truth(infos, obs)
@@ -738,6 +811,21 @@ class RigVectorWrapper(_SensorSettings, _ActuatorSettings, VectorWrapper):
         return measured, rewards, terminated, truncated, self._with_truth(infos, obs)
 
     # --- helpers ----------------------------------------------------------------------------------
+    def _per_row(self, value: Any, key: str, check: Any) -> list[Any] | None:
+        """A ``options["rig"]`` entry as one checked value per row (a scalar serves every row)."""
+        if value is None:
+            return None
+        n = self.num_envs
+        if isinstance(value, (Sequence, np.ndarray)) and not isinstance(value, str):
+            values = list(value)
+            if len(values) != n:
+                raise ValueError(
+                    f"options['rig']['{key}'] must hold one value per row ({n}), got {len(values)}"
+                )
+        else:
+            values = [value] * n
+        return [check(v.item() if isinstance(v, np.generic) else v) for v in values]
+
     def _noise(self, rows: np.ndarray | None = None) -> np.ndarray | None:
         """One noise sample (m) per row (all rows, or ``rows``), from the row's generator.
 
@@ -773,19 +861,37 @@ class RigVectorWrapper(_SensorSettings, _ActuatorSettings, VectorWrapper):
         x[:, 0], x[:, 2] = p, a
         return x.astype(np.float32)
 
-    def _begin(self, rows: np.ndarray, true_obs: np.ndarray) -> np.ndarray:
+    def _begin(
+        self,
+        rows: np.ndarray,
+        true_obs: np.ndarray,
+        noise: list[bool] | None = None,
+        delay: list[int] | None = None,
+    ) -> np.ndarray:
         """Start the rig of the rows the env has just reset: their delay, delay line, filters.
+
+        Args:
+            rows: the rows.
+            true_obs: the env's observations, all rows.
+            noise: each row's noise on/off for the episode (the reset option), else drawn.
+            delay: each row's delay for the episode (the reset option), else drawn.
 
         Returns:
             The rows' first measured observations.
         """
         rngs = self._base._rngs
-        if self._delay_range is not None:
-            delay = np.asarray(self.delay).copy()
+        if delay is not None or self._delay_range is not None:
+            line_delay = np.broadcast_to(np.asarray(self.delay, dtype=np.int64), self.num_envs)
+            line_delay = line_delay.copy()
             for i in rows:
-                delay[i] = _draw_delay(rngs[i], *self._delay_range)
-            self.delay = delay
-        if self.noise_probability is not None:
+                line_delay[i] = (
+                    delay[i] if delay is not None else _draw_delay(rngs[i], *self._delay_range)
+                )
+            self.delay = line_delay
+        if noise is not None:
+            for i in rows:
+                self._row_noisy[i] = noise[i]
+        elif self.noise_probability is not None:
             for i in rows:
                 self._row_noisy[i] = self._draw_noisy(rngs[i])
         if self._line:

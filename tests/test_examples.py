@@ -9,11 +9,11 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from ballbeam_gym.agents.resolve import resolve_policy
 from numpy.testing import assert_allclose, assert_array_equal
 
 import ballbeam_gym  # noqa: F401
 from ballbeam_gym.lab.metrics import BAND_M
+from ballbeam_gym.lab.resolve import resolve_policy
 from ballbeam_gym.params import SMALL_BALL, BallBeamParams
 
 pytest.importorskip("control")

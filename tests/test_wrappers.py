@@ -476,3 +476,77 @@ def test_vector_rig_refuses_bad_actions_and_changes_nothing(actions, message):
         vec.step(actions)
     assert_array_equal(vec.unwrapped.state, state)
     assert [g.bit_generator.state for g in vec.unwrapped._rngs] == rngs and vec._line is line
+
+
+# --- the reset option "rig": an episode's noise switch and delay fixed instead of drawn -------------
+def _rig_run(env, seed, options, steps=60):
+    obs, _ = env.reset(seed=seed, options=options)
+    out = [obs]
+    for k in range(steps):
+        obs, *_ = env.step(np.array([1.5 * np.sin(0.1 * k)], dtype=np.float32))
+        out.append(obs)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("noise", [True, False])
+@pytest.mark.parametrize("delay", [0, 2, 4])
+def test_the_rig_option_equals_a_wrapper_built_with_that_setting(noise, delay):
+    drawn = RigWrapper(BallBeamEnv(case=1), noise=True, noise_probability=0.5, delay_steps=(0, 4))
+    fixed = RigWrapper(BallBeamEnv(case=1), noise=noise, delay_steps=delay)
+    options = {"rig": {"noise": noise, "delay_steps": delay}}
+    for seed in (0, 1, 2):
+        assert_array_equal(_rig_run(drawn, seed, options), _rig_run(fixed, seed, None))
+        assert drawn.actuator.delay == delay and drawn.sensors._episode_noisy is noise
+
+
+def test_the_rig_option_per_row_in_the_vector_rig_equals_single_rigs():
+    n = 4
+    noise, delay = [True, False, True, False], [0, 1, 3, 4]
+    vec = RigVectorWrapper(
+        BallBeamVectorEnv(n, case=1), noise=True, noise_probability=0.5, delay_steps=(0, 4)
+    )
+    obs, _ = vec.reset(seed=3, options={"rig": {"noise": noise, "delay_steps": delay}})
+    assert vec.delay.tolist() == delay
+    singles = [
+        RigWrapper(BallBeamEnv(case=1), noise=noise[i], delay_steps=delay[i]) for i in range(n)
+    ]
+    rows = [s.reset(seed=3 + i)[0] for i, s in enumerate(singles)]
+    assert_array_equal(obs, np.array(rows))
+    for k in range(60):
+        u = np.full((n, 1), 1.5 * np.sin(0.1 * k), dtype=np.float32)
+        obs, *_ = vec.step(u)
+        rows = [s.step(u[i])[0] for i, s in enumerate(singles)]
+        assert_array_equal(obs, np.array(rows))
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"rig": {"gain": 1}}, r"unknown key\(s\) \['gain'\]"),
+        ({"rig": 3}, r"options\['rig'\] must be a mapping"),
+        ({"rig": {"delay_steps": 9}}, r"delay_steps"),
+        ({"rig": {"delay_steps": -1}}, r"delay_steps"),
+        ({"rig": {"delay_steps": 1.5}}, r"delay_steps"),
+        ({"rig": {"noise": "yes"}}, r"noise"),
+    ],
+)
+def test_bad_rig_options_raise_and_leave_the_rig_usable(options, message):
+    env = RigWrapper(BallBeamEnv(case=1), noise=True, delay_steps=(0, 4))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        env.reset(seed=1, options=options)
+    env.reset(seed=0)
+    env.step(np.array([1.0], dtype=np.float32))
+    vec = RigVectorWrapper(BallBeamVectorEnv(2, case=1), noise=True, delay_steps=(0, 4))
+    with pytest.raises(ValueError, match=message):
+        vec.reset(seed=0, options=options)
+    vec.reset(seed=0)
+    vec.step(np.zeros((2, 1)))
+
+
+def test_noise_on_needs_a_noisy_rig_and_rows_need_one_value_each():
+    with pytest.raises(ValueError, match=r"noise=True"):
+        RigWrapper(BallBeamEnv(case=1)).reset(options={"rig": {"noise": True}})
+    vec = RigVectorWrapper(BallBeamVectorEnv(3, case=1), noise=True)
+    with pytest.raises(ValueError, match=r"one value per row \(3\), got 2"):
+        vec.reset(options={"rig": {"noise": [True, False]}})

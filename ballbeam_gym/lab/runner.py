@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ..wrappers import RIG_OPTION_KEYS
 from .executors import Executor, SerialExecutor
 from .metrics import BAND_M, metrics
 from .progress import progress_bar
@@ -70,11 +71,42 @@ class EpisodeResult:
 _FILL = {"disturbance": None, "params": None, "ball": "nominal"}
 
 
+def _shared_rig(rig: Mapping[str, Any] | None) -> Any:
+    """The part of an episode's rig that one vector-env run must share.
+
+    All but the per-episode noise switch and delay, which a row's reset option fixes
+    (``options["rig"]``).
+    """
+    if rig is None:
+        return None
+    return {k: v for k, v in rig.items() if k not in RIG_OPTION_KEYS}
+
+
 def _group_key(e: Episode) -> str:
     options = set(e.reset_options())
     if "case" not in options:
         options -= set(_FILL)
-    return json.dumps([e.rig, e.seconds, sorted(options)], sort_keys=True)
+    return json.dumps([_shared_rig(e.rig), e.seconds, sorted(options)], sort_keys=True)
+
+
+def _batch_rig(episodes: Sequence[Episode]) -> dict[str, Any] | None:
+    """The rig of one vector-env run over episodes of one group.
+
+    The shared arguments, noise on if any row's is, and a delay line as long as the longest
+    row's delay.
+    """
+    if episodes[0].rig is None:
+        return None
+    rig = dict(_shared_rig(episodes[0].rig))
+    noise = [bool(e.rig.get("noise", False)) for e in episodes]  # type: ignore[union-attr]
+    delays = [e.rig.get("delay_steps", 0) for e in episodes]  # type: ignore[union-attr]
+    if any(isinstance(d, (list, tuple)) for d in delays):  # a drawn delay: the rows must agree
+        if len({json.dumps(d) for d in delays}) > 1:
+            raise ValueError(f"the episodes' drawn delays differ: {delays}")
+        return {**rig, "noise": any(noise), "delay_steps": tuple(delays[0])}
+    rig["noise"] = any(noise)
+    rig["delay_steps"] = max(delays) if len(set(delays)) == 1 else (0, max(delays))
+    return rig
 
 
 def _batched_options(episodes: Sequence[Episode]) -> dict[str, Any]:
@@ -84,6 +116,17 @@ def _batched_options(episodes: Sequence[Episode]) -> dict[str, Any]:
     for key in sorted(keys):
         values = [r.get(key, _FILL.get(key)) for r in rows]
         out[key] = np.array(values, dtype=np.float64) if key == "x0" else values
+    rig = _batch_rig(episodes)
+    if rig is not None:
+        fixed: dict[str, Any] = {}
+        noise = [bool(e.rig.get("noise", False)) for e in episodes]  # type: ignore[union-attr]
+        if len(set(noise)) > 1:
+            fixed["noise"] = noise
+        delays = [e.rig.get("delay_steps", 0) for e in episodes]  # type: ignore[union-attr]
+        if isinstance(rig["delay_steps"], tuple) and not isinstance(delays[0], (list, tuple)):
+            fixed["delay_steps"] = delays
+        if fixed:
+            out["rig"] = fixed
     return out
 
 
@@ -171,7 +214,7 @@ def run_episodes(
                     options=_batched_options(rows),
                     seed=[e.seed for e in rows],
                     record_every=record_every,
-                    rig=rows[0].rig,
+                    rig=_batch_rig(rows),
                     diagnostics=None if record else _METRIC_DIAGNOSTICS,
                     observations=record,
                     episode_seconds=rows[0].seconds,

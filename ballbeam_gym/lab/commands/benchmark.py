@@ -1,10 +1,15 @@
 """Speed of the env, the controllers and the vector env (issue targets in brackets).
 
-    ballbeam-benchmark                     # everything, about 4 minutes on 2 cores
+    ballbeam-benchmark                     # the default sections: env controllers vector nmpc
     ballbeam-benchmark --sections env vector --repeats 5
     ballbeam-benchmark --sections nmpc     # NMPC solve times (the mpc extra), about 1 minute
     ballbeam-benchmark --sections suites   # the holdout suite for every built-in policy
     ballbeam-benchmark --sections ray      # 1 against 2 local Ray workers (the ray extra)
+    ballbeam-benchmark --sections layers   # Numba's threading layers, idle and loaded
+
+The vector section compares the vector env's step with the reference loop (the fastest plain
+compiled RK4 we could write, printed in the output) and a naive NumPy RK4, first idle, then with
+one busy process per core that the script starts itself and stops after (also on Ctrl-C).
 
 Every figure is a median over repeats; the env's step is quoted as a ratio to Gymnasium's
 Pendulum-v1 measured in the same run.
@@ -14,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import platform
 import sys
 
@@ -22,16 +28,20 @@ from tqdm import tqdm
 
 from ballbeam_gym.lab import registry
 from ballbeam_gym.lab.benchmark import (
+    busy_cores,
     closed_loop_real_time_factor,
     env_step_vs_pendulum,
+    layer_probe_in_subprocess,
     pendulum_step_time,
     predict_cost,
     ray_scaling,
+    reference_loop_source,
     suite_wall_time,
-    vector_against_bare_kernel,
+    vector_against_references,
     vector_throughput,
 )
 from ballbeam_gym.lab.cli import command, positive_int
+from ballbeam_gym.threads import available_cpus, kernel_threads
 
 
 def _bar(items, desc):
@@ -39,7 +49,7 @@ def _bar(items, desc):
     return tqdm(items, desc=desc, leave=False, file=sys.stderr)
 
 
-SECTIONS = ("env", "controllers", "vector", "nmpc", "suites", "ray")
+SECTIONS = ("env", "controllers", "vector", "layers", "nmpc", "suites", "ray")
 
 
 #: The classical controllers whose predict and closed loop are timed (by their registered names).
@@ -94,12 +104,70 @@ def controllers_section(repeats: int) -> None:
     print()
 
 
+VECTOR_ROWS = (
+    ("reference", "reference loop: prange over rows, all threads"),
+    ("reference_1_thread", "reference loop, one thread"),
+    ("rows_major", "reference loop, state (n, 4)"),
+    ("fastmath", "reference loop, fastmath (round-off differs)"),
+    ("bare", "env's own RK4 over the rows alone"),
+    ("kernel", "env's compiled step alone"),
+    ("kernel_any_model", "the same, compiled for any model"),
+    ("env_step", "env step, gym.make_vec, default threads"),
+    ("env_step_1_thread", "env step, threads=1"),
+    ("env_step_all_threads", "env step, all threads"),
+    ("numpy", "naive NumPy RK4 (integrator.integrate on arrays)"),
+)
+
+
+def _load_average() -> str:
+    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def vector_comparison(repeats: int, rows: int) -> None:
+    """The env's step against the reference loop and NumPy, idle and with every core busy."""
+    cores = available_cpus()
+    print(
+        f"## BallBeamVectorEnv.step against the reference loop and NumPy, {rows} rows of (7) at "
+        "1 ms, fixed voltages [targets: idle >= 0.8x the reference and >= 1.0x NumPy; "
+        "one busy process per core >= 1.0x NumPy]"
+    )
+    print(f"(kernel_threads() = {kernel_threads()}, Numba threading layer: {_layer()})")
+    print("The reference loop, as timed (ballbeam_gym.lab.benchmark):\n")
+    print("```python\n" + reference_loop_source() + "```\n")
+    for busy in (0, cores):
+        condition = "idle" if busy == 0 else f"{busy} busy processes (one per core), started here"
+        load = _load_average()
+        with busy_cores(busy):
+            pendulum = pendulum_step_time(calls=5000, repeats=3)
+            r = vector_against_references(rows, repeats=repeats)
+        print(
+            f"### {condition}: load average before {load}; Pendulum-v1 step {pendulum * 1e6:.1f} us; "
+            f"the env's default chose {r['threads']} thread(s)"
+        )
+        # On busy cores the reference's one-thread variant can beat its parallel self: the ratio
+        # is to the faster of the two, the fastest plain loop of this run.
+        fastest = min(r["reference"], r["reference_1_thread"])
+        print(
+            "| | us per step | M rows/s | fastest reference loop / this (speed) "
+            "| this / NumPy (speed) |"
+        )
+        print("|---|---|---|---|---|")
+        for key, label in VECTOR_ROWS:
+            t = r[key]
+            print(
+                f"| {label} | {t * 1e6:.0f} | {rows / t / 1e6:.2f} | "
+                f"{fastest / t:.2f} | {r['numpy'] / t:.2f} |"
+            )
+        print()
+
+
 def vector_section(repeats: int) -> None:
-    """The vector env's throughput, and against the bare compiled loop."""
+    """The vector env's throughput, and against the reference loop and NumPy."""
     print("## BallBeamVectorEnv env-steps per second (frame_skip 1, random actions, autoreset)")
     print(
         "[target: >= 10 million at 4096 envs; per env-step never slower than the single env from 64 envs]"
     )
+    print(f"(load average {_load_average()})")
     single = env_step_vs_pendulum(backend="auto", repeats=3)["ballbeam_s"]
     print(f"(single env, auto backend: {1 / single:,.0f} env-steps/s)")
     sizes = (1, 64, 1024, 4096, 16384)
@@ -118,16 +186,52 @@ def vector_section(repeats: int) -> None:
         )
     print()
     if "numba" not in backends():
+        print(
+            '(the comparison with the reference loop needs Numba: pip install "ballbeam-tsfadsc[fast]")\n'
+        )
         return
+    vector_comparison(repeats, 4096)
+
+
+def _layer() -> str:
+    import numba
+
+    try:
+        return numba.threading_layer()
+    except ValueError:  # no parallel kernel has run yet
+        return f"not chosen yet (NUMBA_THREADING_LAYER={numba.config.THREADING_LAYER})"
+
+
+def layers_section(repeats: int) -> None:
+    """Numba's threading layers, each in its own process, idle and loaded."""
+    if "numba" not in backends():
+        print('(skipped: the threading layers need Numba, pip install "ballbeam-tsfadsc[fast]")\n')
+        return
+    cores = available_cpus()
     print(
-        "## BallBeamVectorEnv.step against a bare compiled RK4 loop, 4096 rows at equilibrium "
-        "[target: >= 0.8x the bare loop's throughput]"
+        "## Numba's threading layers: the env step at 4096 rows on 1 thread, on all threads, and "
+        "by the default choice, idle and with one busy process per core"
     )
-    print("| run | vector env step (us) | bare RK4 loop (us) | throughput ratio |")
-    print("|---|---|---|---|")
-    for i in _bar(range(3), "vector vs bare"):
-        r = vector_against_bare_kernel(repeats=repeats)
-        print(f"| {i + 1} | {r['vector_us']:.0f} | {r['bare_us']:.0f} | {r['ratio']:.2f} |")
+    print("(each layer in its own process: a process picks its layer once)")
+    print(
+        "| layer | condition | load average before | threads=1 (us) | all threads (us) "
+        "| default (us) | default chose |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for layer in ("workqueue", "omp", "tbb"):
+        for busy in (0, cores):
+            load = _load_average()
+            with busy_cores(busy):
+                r = layer_probe_in_subprocess(layer, repeats)
+            condition = "idle" if busy == 0 else f"{busy} busy"
+            if "error" in r:
+                print(f"| {layer} | {condition} | {load} | unavailable: {r['error']} | | | |")
+                break
+            print(
+                f"| {r['layer']} | {condition} | {load} | {r['env_step_1_thread'] * 1e6:.0f} | "
+                f"{r['env_step_all_threads'] * 1e6:.0f} | {r['env_step'] * 1e6:.0f} | "
+                f"{r['threads']} |"
+            )
     print()
 
 
@@ -237,6 +341,7 @@ def main(argv: list[str] | None = None) -> int:
             "env": env_section,
             "controllers": controllers_section,
             "vector": vector_section,
+            "layers": layers_section,
             "nmpc": nmpc_section,
             "suites": suites_section,
             "ray": ray_section,
