@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import binomtest
 
-from ballbeam_gym.lab.stats import holm, mcnemar, success_interval, wilcoxon_paired
+from ballbeam_gym.lab.stats import holm, mcnemar, sign_test, success_interval, wilcoxon_paired
 
 #: True success rates, dense near 0 and 1: where good (and hopeless) policies are.
 RATES = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99)
@@ -89,12 +89,41 @@ def test_wilcoxon_on_pairs_with_a_known_answer():
     assert random_noise["p"] > 0.05
 
 
+def test_wilcoxon_statistic_is_the_smaller_rank_sum_with_zeros_split():
+    # differences 1..10 with the 4th negative: the rank sums are 51 and 4
+    d = np.array([1.0, 2, 3, -4, 5, 6, 7, 8, 9, 10])
+    assert wilcoxon_paired(d, np.zeros(10))["statistic"] == 4.0
+    # two zero differences take ranks 1 and 2, split between the sides: 6 + 1.5
+    with_zeros = wilcoxon_paired(np.r_[d, 0.0, 0.0], np.zeros(12))
+    assert with_zeros["statistic"] == 7.5 and with_zeros["n"] == 12
+    # a large share of zeros (episodes where the two did equally well) is no evidence of a
+    # difference, however one-sided the rest
+    mostly_equal = wilcoxon_paired(np.r_[np.full(10, -1.0), np.zeros(230)], np.zeros(240))
+    assert mostly_equal["p"] > 0.2
+
+
+def test_sign_test_on_fractions_is_mcnemar_on_successes():
+    rng = np.random.default_rng(4)
+    a, b = rng.random(40) < 0.7, rng.random(40) < 0.5
+    exact = sign_test(a, b)
+    assert (exact["a_greater"], exact["b_greater"], exact["p"]) == tuple(mcnemar(a, b).values())
+    assert exact["equal"] == 40 - exact["a_greater"] - exact["b_greater"]
+    fractions = sign_test([0.6, 0.6, 1.0, 0.2], [1.0, 1.0, 1.0, 0.0])
+    assert fractions == {"a_greater": 1, "b_greater": 2, "equal": 1, "p": 1.0}
+    assert sign_test([1.0] * 10, [0.8] * 10)["p"] == 2 / 1024
+    assert sign_test([], [])["p"] == 1.0
+    with pytest.raises(ValueError, match="same episodes"):
+        sign_test([1.0, 0.0], [1.0])
+
+
 def test_wilcoxon_uses_only_the_comparable_pairs():
     a = [0.3, 0.2, math.nan, 0.5, 0.6, math.inf, 0.7]
     b = [0.1, 0.1, 0.1, math.nan, 0.2, 0.1, 0.3]
     out = wilcoxon_paired(a, b)
     assert out["n"] == 4 and out["median_difference"] == pytest.approx(0.3)
-    assert wilcoxon_paired([1.0], [0.0]) == {"n": 1, "median_difference": 1.0, "p": 1.0}
+    assert wilcoxon_paired([1.0], [0.0]) == {
+        "n": 1, "median_difference": 1.0, "statistic": None, "p": 1.0
+    }  # fmt: skip
     assert wilcoxon_paired([0.2, 0.3], [0.2, 0.3])["p"] == 1.0
     assert wilcoxon_paired([], [])["p"] == 1.0 and math.isnan(
         wilcoxon_paired([], [])["median_difference"]

@@ -134,7 +134,7 @@ def _costs(values: ArrayLike, name: str) -> np.ndarray:
     bad = np.flatnonzero(~np.isfinite(x) | (x < 0.0))
     if bad.size:
         raise ValueError(
-            f"{name} must be finite costs J >= 0 (m), got {x.flat[bad[0]]!r} at flat index "
+            f"{name} must be finite costs J >= 0 (m), got {float(x.flat[bad[0]])!r} at flat index "
             f"{int(bad[0])}"
         )
     return x
