@@ -1,5 +1,8 @@
 import csv
 import dataclasses
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +23,7 @@ from ballbeam_gym.lab.runner import EpisodeResult
 from ballbeam_gym.lab.stats import success_interval
 from ballbeam_gym.lab.suites import Episode, Suite, get_suite
 
+ROOT = Path(__file__).resolve().parents[1]
 N, T = 30, 20.0
 SUITE = Suite(
     "toy", "2", "a toy suite", "band",
@@ -246,3 +250,16 @@ def test_entries_are_checked(kw, message):
     args = {"policy": "p", "runs": [[]], **kw}
     with pytest.raises(ValueError, match=message):
         Entry(**args)
+
+
+@pytest.mark.slow
+def test_the_protocol_pages_example_runs(tmp_path):
+    """docs/protocol.md's example, as a user runs it (the paper suite, three policies)."""
+    text = (ROOT / "docs" / "protocol.md").read_text()
+    code = text.split("## Use", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "example.py").write_text(code)
+    subprocess.run([sys.executable, "example.py"], cwd=tmp_path, check=True, timeout=900)
+    with (tmp_path / "results" / "protocol" / "scorecard.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(r["policy"] for r in rows) == ["lqr", "smc", "tsfadsc"]
+    assert (tmp_path / "results" / "protocol" / "profile.png").stat().st_size > 10_000

@@ -297,21 +297,29 @@ def performance_profile_figure(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import seaborn as sns
     from rliable import plot_utils
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    # rliable's default palette has 10 colours: past ten policies the line style tells them apart
+    palette = sns.color_palette("colorblind", n_colors=10)
+    names = list(profiles)
+    colors = {n: palette[i % 10] for i, n in enumerate(names)}
+    styles = {n: ("solid", "dashed", "dotted")[(i // 10) % 3] for i, n in enumerate(names)}
+    fig, ax = plt.subplots(figsize=(9, 4.5))
     try:
         plot_utils.plot_performance_profiles(
             {n: p for n, (p, _) in profiles.items()},
             t,
             performance_profile_cis={n: b for n, (_, b) in profiles.items()},
             ax=ax,
+            colors=colors,
+            linestyles=styles,
             xlabel=r"normalised score $\tau$ (0: floor, 1: oracle)",
             ylabel=r"fraction of episodes with score $> \tau$",
         )
         ax.axvline(0.0, color="0.6", linewidth=0.8, linestyle=":")
         ax.axvline(1.0, color="0.6", linewidth=0.8, linestyle=":")
-        ax.legend(loc="lower left", fontsize="small")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
         if title:
             ax.set_title(title)
         fig.tight_layout()

@@ -13,9 +13,10 @@ episode's length T (s) and the beam's length l (m):
 | ``W_STOP t_stop / T`` | :data:`W_STOP` = 0.05 m | the beam on a stop (``time_on_stop_s``): all of T = 5 cm |
 | ``FAIL (T - t_end) / T l`` | :data:`FAIL` = 1 | a ball lost at ``t_end`` (``duration_s``): l for the rest |
 
-A ball that leaves the beam at ``t_end`` is charged as if it sat at the far end of the beam until T:
-the worst case, not a dropped sample, so losing the ball early costs more than any tracking error
-and losing it late costs nearly as much as tracking it badly. ``t_end = T`` when the episode was
+A ball that leaves the beam at ``t_end`` is charged an error of the beam's length from then until
+T, more than any ball on the beam can have (``abs(x1 - y_d) < l``): the worst case, not a dropped
+sample, so losing the ball early costs more than any tracking error and losing it late a little
+more than tracking it badly until then. ``t_end = T`` when the episode was
 not terminated. A terminated episode's voltage TV counts over its own duration (it is a rate).
 Success in the suites' sense (the ball within 3.6 mm at the end) is not a term: a ball that stays
 on the beam but settles slowly is charged by its mean error.

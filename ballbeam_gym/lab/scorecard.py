@@ -1,5 +1,9 @@
 """The scorecard: one row per (policy, suite, mode), intervals, and paired tests where it ranks.
 
+Superseded by :mod:`ballbeam_gym.lab.leaderboard` (one cost J, ranks with ties from paired tests
+in a family fixed by the suite, rliable's aggregates); this module goes once ``ballbeam-compare``
+and ``ballbeam-report`` use that one.
+
 :func:`scorecard_rows` aggregates the per-episode metrics of :func:`ballbeam_gym.lab.runner.evaluate`:
 the success rate with its 95 % Wilson interval (:func:`~ballbeam_gym.lab.stats.success_interval`),
 then the median and 90th percentile of the settling time (the RMS tracking error for the
