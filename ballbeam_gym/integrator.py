@@ -14,7 +14,8 @@ kernel) and the tests. Per internal step:
    ``[-x3_stop, x3_stop]`` where the model is evaluated, so that models (7) and ``"consistent"`` are
    never evaluated at or beyond ``asin(d/l)``, where they do not exist;
 4. the inelastic stops: an angle past a stop is set to the stop and the outward angular velocity to
-   zero;
+   zero.
+
 The ball leaving the beam (``x1`` outside ``[0, l]``) is for the caller to check at the end of the
 period; the equations stay finite there.
 """

@@ -42,7 +42,7 @@ def solve_time_stats(
         pendulum_calls: Pendulum-v1 steps per timing repeat.
 
     Returns:
-        ``{"solve_ms": all solve times (ms, in order), "per_case": {case: solve times (ms)},
+        dict: ``{"solve_ms": all solve times (ms, in order), "per_case": {case: solve times (ms)},
         "median_ms", "p99_ms", "max_ms", "solves", "fallbacks": total over the episodes,
         "pendulum_step_us": median Pendulum-v1 step (us), "pendulum_samples_us": each sample,
         "median_over_pendulum": the median solve in Pendulum-v1 steps}``.
