@@ -8,8 +8,8 @@
 
 Each shipped family is a design trained with one or more seeds (:mod:`.families`), one policy
 format (:mod:`.policy`), one trainer (``python -m ballbeam_gym.agents.train --config NAME``),
-one quality check (:mod:`.quality`) and one report (:mod:`ballbeam_gym.lab.rig_study`). Training needs the ``rl``
-extra; using a shipped agent needs only NumPy.
+one quality check (:mod:`.quality`) and one report (:mod:`ballbeam_gym.lab.rig_study`). Training
+needs the ``rl`` extra; using a shipped agent needs only NumPy.
 """
 
 from __future__ import annotations

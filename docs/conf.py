@@ -32,7 +32,6 @@ extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
-    "sphinx.ext.mathjax",
     "docstrings",
 ]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
@@ -45,15 +44,16 @@ templates_path = ["_templates"]
 html_theme = "furo"
 html_title = "ballbeam-tsfadsc"
 
-myst_enable_extensions = ["dollarmath"]
+# Anchors for the headings of levels 1-4, as GitHub makes them: `page.md#a-heading` works on both.
 myst_heading_anchors = 4
 
 autosummary_generate = True
-# Genuinely optional libraries that modules import at their top (the `rl` extra's, for
-# ballbeam_gym.sb3, ballbeam_gym.agents.envs and .train, and the benchmark command's progress
-# bar): mocked, so that the site builds with the `docs` extra alone. Everything else optional is
-# imported inside the functions that need it.
-autodoc_mock_imports = ["stable_baselines3", "yaml", "tqdm"]
+# Genuinely optional libraries that modules import at their top (Stable-Baselines3, for
+# ballbeam_gym.sb3 and ballbeam_gym.agents.envs, and the benchmark command's progress bar):
+# mocked, so that the site builds with the `docs` extra alone (which brings PyYAML, for
+# ballbeam_gym.agents.train). Everything else optional is imported inside the functions that
+# need it.
+autodoc_mock_imports = ["stable_baselines3", "tqdm"]
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 default_role = "literal"

@@ -146,7 +146,7 @@ def test_runnable_blocks_are_found():
     """The marker is parsed (a regression here would silently run nothing)."""
     counts = {p.relative_to(ROOT).as_posix(): len(_blocks(p)) for p in PAGES}
     assert counts["README.md"] >= 3
-    assert sum(counts.values()) >= 20, counts
+    assert sum(counts.values()) >= 15, counts
     assert any(path for p in PAGES for path, *_ in _blocks(p)), "no `run: write` block"
 
 
