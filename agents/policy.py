@@ -55,7 +55,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ballbeam_gym.features import FEATURE_SCALE, FEATURE_SHIFT, features
+from ballbeam_gym.features import (
+    ACCEL_SCALE_M_S2,
+    FEATURE_SCALE,
+    FEATURE_SHIFT,
+    RATE_SCALE_M_S,
+    features,
+)
 from ballbeam_gym.policy import Policy, check_dt
 from ballbeam_gym.validation import flag, integer, real
 
@@ -87,10 +93,8 @@ _OBS_NAMES = ("e", "x2", "x3", "x4", "yd")
 #: The longest history (decisions) a spec may declare: it sizes the state rows and the network's
 #: input, so a file cannot ask for gigabytes. (The decision period is bounded by ``check_dt``.)
 MAX_HISTORY = 100
-#: The scales of the reference's features (``BallBeam-v1``'s observation): ẏ_d / 0.1 m/s,
-#: ÿ_d / 0.1 m/s², a preview value's lead over y_d / 0.1 m.
-RATE_SCALE_M_S = 0.1
-ACCEL_SCALE_M_S2 = 0.1
+#: The scale of a preview value's lead over y_d in the inputs (m); the reference's rates are
+#: scaled by :data:`ballbeam_gym.features.RATE_SCALE_M_S` and ``ACCEL_SCALE_M_S2``.
 PREVIEW_SCALE_M = 0.1
 #: The most preview values a spec may read.
 MAX_PREVIEW = 500

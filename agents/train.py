@@ -46,6 +46,7 @@ is checked for writability before training starts.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -58,6 +59,9 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from ballbeam_gym.integrator import MAX_EPISODE_SECONDS
+from ballbeam_gym.validation import real
 
 from .families import SHIPPED_DIR
 from .policy import AgentInterface, AgentPolicy, AgentSpec
@@ -393,6 +397,12 @@ def train_seed(
     episodes = validation_episodes(
         int(config.get("validation_per_category", VALIDATION_PER_CATEGORY))
     )
+    if validation_seconds is not None:
+        seconds = real(
+            validation_seconds, "validation_seconds", low=0.0, low_open=True, high=MAX_EPISODE_SECONDS,
+            unit="s",
+        )  # fmt: skip
+        episodes = [dataclasses.replace(e, seconds=seconds) for e in episodes]
     validation = ValidationCallback(interface.spec, episodes, env_kwargs, freq, out)
     algo = _algorithm(config["algo"])
     kwargs = dict(config.get("algo_kwargs") or {})
@@ -409,16 +419,20 @@ def train_seed(
     )
     if config.get("zero_init_output"):
         _zero_output(model)
-    if (
-        interface.spec.input_names
-        == AgentSpec(observation="last", previous_output=False).input_names
-    ):
-        # The zips saw the env's observation's features: say so for the resolver
-        # (ballbeam_gym.lab.resolve.TRAINING_ATTRIBUTE), which then feeds them raw observations.
-        model.ballbeam_training = {
-            "obs": "features",
-            "frame_skip": round(interface.spec.agent_dt * 1e3),
-        }
+    plain = {
+        "features": AgentSpec(observation="last", previous_output=False).input_names,
+        "features-v1": AgentSpec(
+            observation="last", previous_output=False, reference_rates=True
+        ).input_names,
+    }
+    for layout, names in plain.items():
+        if interface.spec.input_names == names:
+            # The zips saw the env's observation's features: say so for the resolver
+            # (ballbeam_gym.lab.resolve.TRAINING_ATTRIBUTE), which then feeds them observations.
+            model.ballbeam_training = {
+                "obs": layout,
+                "frame_skip": round(interface.spec.agent_dt * 1e3),
+            }
     load_before = os.getloadavg()[0]
     start, cpu_start = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=total, callback=validation.callback, progress_bar=progress_bar)

@@ -76,20 +76,14 @@ def _symbolic(model: BallBeamModel, symbols: Mapping[str, Any]) -> BallBeamModel
 
 
 class CasadiModel(NamedTuple):
-    """The CasADi pair of :func:`casadi_functions`.
+    """The CasADi pair of :func:`casadi_functions`."""
 
-    Attributes:
-        f: ``f(x[4], u, tau_B[, p]) -> x_dot[4]``, the continuous right-hand side.
-        phi: ``phi(x[4], u[, p]) -> x_next[4]``, the discrete step over dt (without external
-            force: the design model of an MPC).
-        parameters: the names of the entries of ``p`` (empty: no ``p`` input).
-        dt: the period of ``phi`` (s).
-    """
-
-    f: Any
+    f: Any  #: ``f(x[4], u, tau_B[, p]) -> x_dot[4]``, the continuous right-hand side.
+    #: ``phi(x[4], u[, p]) -> x_next[4]``, the discrete step over dt (without external force:
+    #: the design model of an MPC).
     phi: Any
-    parameters: tuple[str, ...]
-    dt: float
+    parameters: tuple[str, ...]  #: the names of the entries of ``p`` (empty: no ``p`` input).
+    dt: float  #: the period of ``phi`` (s).
 
 
 def casadi_functions(

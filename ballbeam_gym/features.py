@@ -53,6 +53,30 @@ def features(obs: np.ndarray) -> np.ndarray:
     return out.astype(np.float32)
 
 
+#: The scales of the reference's rates in a ``BallBeam-v1`` observation's features: ẏ_d / 0.1 m/s,
+#: ÿ_d / 0.1 m/s² (the agents' inputs, ``ballbeam_gym.agents.policy``, use the same).
+RATE_SCALE_M_S = 0.1
+ACCEL_SCALE_M_S2 = 0.1
+
+
+def features_v1(obs: np.ndarray) -> np.ndarray:
+    """The features of ``BallBeam-v1`` observations (float32, ``(..., 7)``).
+
+    :func:`features` of the first five values, then ẏ_d / :data:`RATE_SCALE_M_S` and
+    ÿ_d / :data:`ACCEL_SCALE_M_S2`.
+
+    Args:
+        obs: ``BallBeam-v1`` observations ``(7,)`` or ``(n, 7)`` (or wider: the preview is
+            left out).
+
+    Returns:
+        The features.
+    """
+    obs = np.asarray(obs, dtype=np.float64)
+    rates = obs[..., 5:7] / np.array([RATE_SCALE_M_S, ACCEL_SCALE_M_S2])
+    return np.concatenate([features(obs[..., :5]), rates.astype(np.float32)], axis=-1)
+
+
 def feature_bounds(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The smallest box holding the features of every observation between ``low`` and ``high``.
 

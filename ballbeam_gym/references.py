@@ -171,16 +171,16 @@ class Sine(Reference):
         center = _set(self, "center", "m")
         amplitude = _set(self, "amplitude", "m", low=0.0)
         period = _set(self, "period", "s", low=0.0, low_open=True)
-        phase = _set(self, "phase", "rad")
+        _set(self, "phase", "rad")
         w = _TWO_PI / period
         if not math.isfinite(w):
             raise _overflow(self, "the angular frequency 2 pi / period")
         if not (math.isfinite(center - amplitude) and math.isfinite(center + amplitude)):
             raise _overflow(self, "center +- amplitude")
-        if not math.isfinite(amplitude * w * w):
+        # w * w finite (checked here whatever the amplitude) bounds w by 1.3e154 rad/s, so the
+        # angle w t + phase stays finite over any episode (MAX_EPISODE_SECONDS) as well.
+        if not (math.isfinite(w * w) and math.isfinite(amplitude * w * w)):
             raise _overflow(self, "the rate and acceleration amplitudes amplitude w, amplitude w^2")
-        if not math.isfinite(abs(phase) + w * MAX_EPISODE_SECONDS):
-            raise _overflow(self, "the angle 2 pi t / period + phase")
 
     def value(self, t: Any) -> Any:
         """See :meth:`Reference.value`."""

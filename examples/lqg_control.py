@@ -125,7 +125,7 @@ class LQG(Policy):
 
     def _act_one(self, obs: list[float], row: list[float]) -> tuple[float, list[float]]:
         """:meth:`_act` for one observation, on 1-D arrays (a third of the batch path's time)."""
-        x1, x2, x3, x4, y_d = obs
+        x1, x2, x3, x4, y_d = obs[:5]  # BallBeam-v1 appends the reference's rates
         x_eq = self.x_eq
         if row[0] < 0.5:
             estimate = np.array([x1 - x_eq[0], x2, x3, x4, 0.0])

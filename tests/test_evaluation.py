@@ -20,6 +20,7 @@ from ballbeam_gym.lab.experiments import (
     sweep_episodes,
     sweep_summary,
 )
+from ballbeam_gym.lab.leaderboard import LEADERBOARD_COLUMNS
 from ballbeam_gym.lab.metrics import (
     BAND_M,
     high_frequency_fraction,
@@ -30,7 +31,6 @@ from ballbeam_gym.lab.metrics import (
 from ballbeam_gym.lab.outputs import MARKER, RECORD
 from ballbeam_gym.lab.resolve import resolve_policy
 from ballbeam_gym.lab.rollout import Trajectory, rollout, rollout_batch
-from ballbeam_gym.lab.scorecard import SCORECARD_COLUMNS
 from ballbeam_gym.lab.suites import Episode, get_suite
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -296,11 +296,12 @@ def test_compare_writes_the_same_bytes_on_one_and_on_two_workers(compared):
     short = _shortened("paper", 1.0)
     with (compared / "jobs1" / "scorecard.csv").open() as f:
         scorecard = list(csv.DictReader(f))
-    assert list(scorecard[0]) == list(SCORECARD_COLUMNS)
-    assert [(r["policy"], r["mode"]) for r in scorecard] == [
-        (p, m) for p in ("tsfadsc", "lqr") for m in ("sim", "rig", "all")
-    ]
+    assert list(scorecard[0]) == list(LEADERBOARD_COLUMNS)
+    assert sorted(r["policy"] for r in scorecard) == ["lqr", "tsfadsc"]
     assert {r["suite_version"] for r in scorecard} == {"1-1s"}  # not the published version
+    # no oracle stored for a shortened suite: ranks and J, no normalised score
+    assert {r["iqm_score"] for r in scorecard} == {""}
+    assert {r["episodes"] for r in scorecard} == {"8"}
     with (compared / "jobs1" / "metrics.csv").open() as f:
         reader = csv.DictReader(f)
         assert tuple(reader.fieldnames) == CSV_COLUMNS

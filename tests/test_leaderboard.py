@@ -263,3 +263,54 @@ def test_the_protocol_pages_example_runs(tmp_path):
         rows = list(csv.DictReader(f))
     assert sorted(r["policy"] for r in rows) == ["lqr", "smc", "tsfadsc"]
     assert (tmp_path / "results" / "protocol" / "profile.png").stat().st_size > 10_000
+
+
+def test_without_floor_and_oracle_the_board_ranks_without_scores():
+    scored = leaderboard(_entries(), SUITE, track="causal", j_floor=J_FLOOR, j_oracle=J_ORACLE,
+                         reps=REPS)  # fmt: skip
+    bare = leaderboard(_entries(), SUITE, track="causal", j_floor=None, j_oracle=None, reps=REPS)
+    assert not bare.scores
+    assert all(r["iqm_score"] is None and r["iqm_low"] is None for r in bare.rows)
+    assert all(p["prob_a_better"] is None for p in bare.pairs)
+    # the ranks and the tests do not depend on the score
+    assert {r["policy"]: r["rank"] for r in bare.rows} == {
+        r["policy"]: r["rank"] for r in scored.rows
+    }
+    assert [p["p_holm"] for p in bare.pairs] == [p["p_holm"] for p in scored.pairs]
+    assert "| - |" in render_leaderboard(bare.rows, bare.pairs)
+    with pytest.raises(ValueError, match="give both or neither"):
+        leaderboard(_entries(), SUITE, track="causal", j_floor=J_FLOOR, j_oracle=None)
+
+
+def test_entries_from_resolved_policies_group_a_familys_seeds():
+    from types import SimpleNamespace
+
+    from ballbeam_gym.lab.leaderboard import entries_from_results, policy_interface
+    from ballbeam_gym.lab.resolve import resolve_policy
+
+    lqr, nmpc = resolve_policy("lqr"), resolve_policy("nmpc")
+    assert policy_interface(lqr.policy) == (1.0, "last")
+    assert policy_interface(nmpc.policy) == (20.0, "mean")
+    seeds = [
+        SimpleNamespace(
+            label=f"ppo@{s}", family="ppo", policy=SimpleNamespace(),
+            provenance={"family": "ppo", "provenance": {"budget_env_s": 100.0 + s}},
+        )
+        for s in range(3)
+    ]  # fmt: skip
+    results = {r.label: _run(FLOOR) for r in [lqr, *seeds]}
+    entries = entries_from_results([lqr, *seeds], results)
+    assert [e.policy for e in entries] == ["lqr", "ppo"]
+    assert entries[0].family == "" and len(entries[0].runs) == 1
+    assert entries[1].family == "ppo" and len(entries[1].runs) == 3
+    assert entries[1].budget_env_s == 303.0 and entries[0].budget_env_s is None
+
+
+def test_a_tuned_configurations_budget_is_its_studys_episode_seconds():
+    from ballbeam_gym.lab.leaderboard import entries_from_results
+    from ballbeam_gym.lab.resolve import resolve_policy
+
+    tuned = resolve_policy("smc-tuned")
+    spent = tuned.provenance["provenance"]["provenance"]["budget_episode_seconds"]
+    (entry,) = entries_from_results([tuned], {tuned.label: _run(FLOOR)})
+    assert entry.budget_env_s == spent > 0

@@ -115,8 +115,9 @@ def test_the_limits_themselves_are_accepted():
 # --- setpoint profiles ----------------------------------------------------------------------------
 PROFILES = {
     "sine whose frequency overflows": (lambda: Sine(0.2, 0.1, 1e-310), r"the angular frequency 2 pi / period overflows"),
-    "sine whose angle overflows in an hour": (lambda: Sine(0.2, 0.1, 1e-305), r"the angle 2 pi t / period \+ phase overflows"),
-    "sine whose rate overflows": (lambda: Sine(0.2, 1e300, 1e-10), r"the rate amplitude 2 pi / period overflows"),
+    "sine whose acceleration overflows": (lambda: Sine(0.2, 0.1, 1e-305), r"amplitude w, amplitude w\^2 overflows"),
+    "sine at rest whose w^2 overflows": (lambda: Sine(0.2, 0.0, 1e-160), r"amplitude w, amplitude w\^2 overflows"),
+    "sine whose rate overflows": (lambda: Sine(0.2, 1e300, 1e-10), r"amplitude w, amplitude w\^2 overflows"),
     "sine whose range overflows": (lambda: Sine(1e308, 1e308, 1.0), r"center \+- amplitude overflows"),
     "square whose half period underflows": (lambda: Square(0.1, 0.3, 5e-324), r"the half period, or t / \(period / 2\)"),
     "square with 10^309 half periods in an hour": (lambda: Square(0.1, 0.3, 1e-306), r"the half period, or t / \(period / 2\)"),

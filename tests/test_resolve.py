@@ -272,7 +272,9 @@ def test_agents_train_run_and_its_export_stem(train_run):
     assert_array_equal(_short_run(stem).inputs, traj.inputs)
     # The run's SB3 zip records what it saw (the features, every 20 ms) and equals the export.
     zipped = resolve_policy(str(folder / "final_model.zip"))
-    assert (zipped.provenance["obs"], zipped.provenance["frame_skip"]) == ("features", frame_skip)
+    assert (zipped.provenance["obs"], zipped.provenance["frame_skip"]) == (
+        "features-v1", frame_skip
+    )  # fmt: skip
     best = resolve_policy(str(folder / "best_model.zip"))
     start = np.ones(len(OBS), dtype=bool)
     assert_allclose(

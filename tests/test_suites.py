@@ -29,13 +29,23 @@ from ballbeam_gym.scenarios import ScenarioConfig
 from ballbeam_gym.wrappers import RigWrapper
 
 ROOT = Path(__file__).resolve().parents[1]
-SIZES = {"paper": 8, "holdout": 240, "tracking": 30}
+SIZES = {
+    "paper": 8, "holdout": 240, "tracking": 30, "tracking-causal": 30, "validation": 120,
+    "test": 240, "stress": 120,
+}  # fmt: skip
 #: Every published (version, fingerprint), kept here so that a suite whose episodes change
 #: without a new version fails a test (FINGERPRINTS alone moves with the code). Append, never edit.
 PUBLISHED = {
     "paper": {"1": "a8169daf6ae96a748362cf9f34e7e5a9dbb26802fb167d50062039b74e11f84a"},
     "holdout": {"1": "7c3b6322849c912f00b9f0e8d8ccf1ca9d59ee711e88688326f3b7d1efeedc49"},
-    "tracking": {"1": "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7"},
+    "tracking": {
+        "1": "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7",
+        "2": "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7",  # the preview track
+    },
+    "tracking-causal": {"1": "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7"},
+    "validation": {"1": "7dca23a2a05405c8d5d45784f2e219a2e9b41571c29a3be40ad17fd1ae0239b8"},
+    "test": {"2": "bcd0315f0a074bc3d239a8041975e7cbb0045d29d18696ff042b65d49f3af802"},
+    "stress": {"1": "4e12c1c889dc468b668454ef17e4016a27be63586ae74cac126d0b0e966cce3f"},
 }
 BUILD = (
     "import json; from ballbeam_gym.lab.suites import get_suite, suite_names; "
@@ -163,11 +173,16 @@ def test_tracking_suite_profiles_and_starts():
             assert abs(e.target["end"] - e.target["start"]) >= 0.08
 
 
-def test_training_box_is_the_agents_training_distribution():
+def test_training_box_is_the_v1_training_distribution_and_v2_configs_use_the_common_one():
     pulse = RandomPulse()
     assert TRAINING_BOX["pulse_magnitude"] == pulse.magnitude_range and pulse.probability == 0.5
+    for path in sorted(CONFIG_DIR.glob("*.yml")):  # protocol v2: the one distribution
+        data = yaml.safe_load(path.read_text())
+        assert data["distribution"] == "common", path.name
+        assert set(data.get("env_kwargs", {})) <= {"reward_weights", "frame_skip"}, path.name
     zoo = sorted((ROOT / "examples" / "rl_zoo").glob("*.yml"))
-    for path in [*sorted(CONFIG_DIR.glob("*.yml")), *zoo]:
+    assert zoo
+    for path in zoo:
         data = yaml.safe_load(path.read_text())
         kwargs = (data["BallBeam-v0"] if "BallBeam-v0" in data else data)["env_kwargs"]
         scenario = {k: v for k, v in kwargs.items() if k not in ("frame_skip", "reward_weights")}

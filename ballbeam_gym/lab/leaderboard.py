@@ -58,7 +58,9 @@ __all__ = [
     "TRACKS",
     "Entry",
     "SuiteBoard",
+    "entries_from_results",
     "leaderboard",
+    "policy_interface",
     "render_leaderboard",
     "run_costs",
     "write_leaderboard",
@@ -128,6 +130,90 @@ class Entry:
                 f"Entry {self.policy!r}: unknown measurement {self.measurement!r}; valid are "
                 f"{list(MEASUREMENTS)} or None"
             )
+
+
+def policy_interface(policy: Any) -> tuple[float | None, str | None]:
+    """A policy object's decision period (ms) and measurement (:data:`MEASUREMENTS`), as known.
+
+    Read from the policy's ``control_period`` (the NMPC), its agent spec's ``agent_dt`` and
+    ``observation`` (the agents), else its ``dt`` (a controller deciding every step, on the last
+    sample); None where the object says nothing.
+    """
+    inner = getattr(policy, "policy", policy)
+    spec = getattr(inner, "spec", None)
+    period = next(
+        (
+            v
+            for v in (
+                getattr(inner, "control_period", None),
+                getattr(spec, "agent_dt", None),
+                getattr(inner, "dt", None),
+            )
+            if isinstance(v, (int, float)) and v > 0
+        ),
+        None,
+    )
+    measurement = getattr(inner, "measurement", None) or getattr(spec, "observation", None)
+    if measurement not in MEASUREMENTS:
+        measurement = "last" if measurement is None and period is not None else None
+    return (None if period is None else round(1e3 * float(period), 6)), measurement
+
+
+#: Where a design's cost in env-seconds is recorded: a trained export's ``budget_env_s``, a tuned
+#: configuration's ``budget_episode_seconds`` (the episode-seconds its study spent).
+BUDGET_KEYS = ("budget_env_s", "budget_episode_seconds")
+
+
+def _budget(provenance: Mapping[str, Any]) -> float | None:
+    """A resolved policy's design cost (env-s) from its provenance, or None (a default design)."""
+    sources = [provenance]
+    while isinstance(sources[-1].get("provenance"), Mapping):  # a file's own provenance, nested
+        sources.append(sources[-1]["provenance"])
+    for source in reversed(sources):
+        for key in BUDGET_KEYS:
+            value = source.get(key)
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                return float(value)
+    return None
+
+
+def entries_from_results(
+    resolved: Sequence[Any], results: Mapping[str, Sequence[EpisodeResult]]
+) -> list[Entry]:
+    """The leaderboard's entries of one suite from resolved policies and their results.
+
+    The seeds of one family (``ppo@0``, ``ppo@1``, ... from one spec ``ppo``) become one entry
+    labelled by the family's spec label, its runs the seeds'; its budget is the sum of the seeds'
+    (each was trained). Every other policy is an entry of one run.
+
+    Args:
+        resolved: :class:`~ballbeam_gym.lab.resolve.ResolvedPolicy` objects (``label``,
+            ``family``, ``provenance``, ``policy``).
+        results: per resolved label, its results on every episode of the suite.
+
+    Returns:
+        The entries, in the order of the first policy of each.
+    """
+    groups: dict[str, list[Any]] = {}
+    for r in resolved:
+        key = r.label.rpartition("@")[0] if r.family and "@" in r.label else r.label
+        groups.setdefault(key, []).append(r)
+    entries = []
+    for label, members in groups.items():
+        budgets = [_budget(m.provenance) for m in members]
+        period, measurement = policy_interface(members[0].policy)
+        family = members[0].family or ""
+        entries.append(
+            Entry(
+                policy=label,
+                runs=[results[m.label] for m in members],
+                family=family,
+                budget_env_s=None if None in budgets else float(sum(budgets)),  # type: ignore[arg-type]
+                decision_period_ms=period,
+                measurement=measurement,
+            )
+        )
+    return entries
 
 
 @dataclass(frozen=True)
@@ -204,8 +290,8 @@ def leaderboard(
     suite: Suite,
     *,
     track: str,
-    j_floor: ArrayLike,
-    j_oracle: ArrayLike,
+    j_floor: ArrayLike | None,
+    j_oracle: ArrayLike | None,
     family: Sequence[PairTest] = DEFAULT_FAMILY,
     reps: int = REPS,
     seed: int = 0,
@@ -217,8 +303,10 @@ def leaderboard(
         suite: the suite.
         track: the suite's information track, one of :data:`TRACKS`.
         j_floor: the floor's (the default LQR's) cost per episode (m), in the suite's order
-            (:func:`run_costs`).
-        j_oracle: the oracle's cost per episode (m), stored with the suite's version.
+            (:func:`run_costs`); None (with ``j_oracle``) for a suite without stored oracle
+            results: its rows then have no normalised score (IQM and P(A > B) are None).
+        j_oracle: the oracle's cost per episode (m), stored with the suite's version
+            (:func:`~ballbeam_gym.lab.oracle.oracle_costs`), or None.
         family: the tests of each pair, fixed by the suite (:mod:`ballbeam_gym.lab.ranking`).
         reps: bootstrap replications of the intervals.
         seed: the bootstraps' seed.
@@ -236,40 +324,50 @@ def leaderboard(
     if not labels or len(set(labels)) != len(labels):
         raise ValueError(f"the entries' labels must be unique and at least one, got {labels}")
     n = len(suite.episodes)
-    floor, oracle = _costs(j_floor, "j_floor", n), _costs(j_oracle, "j_oracle", n)
+    if (j_floor is None) != (j_oracle is None):
+        raise ValueError("j_floor and j_oracle go together: give both or neither")
     J: dict[str, np.ndarray] = {}
     success: dict[str, np.ndarray] = {}
     for e in entries:
         per_run = [run_costs(run, suite) for run in e.runs]
         J[e.policy] = np.stack([j for j, _ in per_run])
         success[e.policy] = np.stack([s for _, s in per_run])
-    scores = {p: normalised_scores(J[p], floor, oracle) for p in labels}
+    scores: dict[str, np.ndarray] = {}
+    aggregate: dict[str, Any] = {}
+    if j_floor is not None and j_oracle is not None:
+        floor, oracle = _costs(j_floor, "j_floor", n), _costs(j_oracle, "j_oracle", n)
+        scores = {p: normalised_scores(J[p], floor, oracle) for p in labels}
+        aggregate = iqm(scores, reps=reps, seed=seed)
     comparisons = pairwise_tests(J, success, family)
     rank = ranks(comparisons, labels)
-    aggregate = iqm(scores, reps=reps, seed=seed)
+    none = (None, None, None)
 
     rows = []
     for e in entries:
         seeds, k = len(e.runs), int(success[e.policy].sum())
         low, high = _success_interval(k, seeds, n)
         tv, stop = _metric(e.runs, "voltage_tv_per_s"), _metric(e.runs, "time_on_stop_s")
-        a = aggregate[e.policy]
+        a = aggregate.get(e.policy, none)
         rows.append({
             "suite": suite.name, "suite_version": suite.version, "track": track,
             "rank": rank[e.policy], "policy": e.policy, "family": e.family, "seeds": seeds,
             "episodes": n, "successes": k, "success_rate": k / (seeds * n),
-            "success_low": low, "success_high": high, "iqm_score": a.value, "iqm_low": a.low,
-            "iqm_high": a.high, "mean_j_m": float(J[e.policy].mean()),
+            "success_low": low, "success_high": high, "iqm_score": a[0], "iqm_low": a[1],
+            "iqm_high": a[2], "mean_j_m": float(J[e.policy].mean()),
             "median_j_m": float(np.median(J[e.policy])), "budget_env_s": e.budget_env_s,
             "decision_period_ms": e.decision_period_ms, "measurement": e.measurement,
             "voltage_tv_median_v_per_s": float(np.median(tv)) if tv.size else None,
             "time_on_stop_mean_s": float(stop.mean()) if stop.size else None,
         })  # fmt: skip
-    rows.sort(key=lambda r: (r["rank"], -r["iqm_score"]))
+    rows.sort(key=lambda r: (r["rank"], -(r["iqm_score"] or 0.0), r["mean_j_m"]))
 
     pairs = []
     for c in comparisons:
-        poi = probability_of_improvement(scores[c.a], scores[c.b], reps=reps, seed=seed)
+        poi = (
+            probability_of_improvement(scores[c.a], scores[c.b], reps=reps, seed=seed)
+            if scores
+            else none
+        )
         for t in c.tests:
             pairs.append({
                 "suite": suite.name, "suite_version": suite.version, "policy_a": c.a,
@@ -278,8 +376,8 @@ def leaderboard(
                 "ties": t.ties, "statistic": t.statistic,
                 "median_difference_m": t.median_difference, "p": t.p, "p_holm": t.p_holm,
                 "favours": t.favours, "winner": c.winner, "verdict": c.verdict,
-                "prob_a_better": poi.value, "prob_a_better_low": poi.low,
-                "prob_a_better_high": poi.high,
+                "prob_a_better": poi[0], "prob_a_better_low": poi[1],
+                "prob_a_better_high": poi[2],
             })  # fmt: skip
     return SuiteBoard(rows, pairs, scores)
 
@@ -318,6 +416,14 @@ def _interface(row: Mapping[str, Any]) -> str:
     return " ".join(x for x in (f"{period:g} ms" if period else "", measurement or "") if x)
 
 
+def _interval(row: Mapping[str, Any], key: str) -> str:
+    """``value [low, high]`` of ``key`` (``iqm`` or ``prob_a_better``), or ``-`` without one."""
+    value = row["iqm_score" if key == "iqm" else key]
+    if value is None:
+        return "-"
+    return f"{value:.3f} [{row[f'{key}_low']:.3f}, {row[f'{key}_high']:.3f}]"
+
+
 def render_leaderboard(
     rows: Sequence[Mapping[str, Any]],
     pairs: Sequence[Mapping[str, Any]],
@@ -352,8 +458,8 @@ def render_leaderboard(
             budget = "-" if r["budget_env_s"] is None else f"{r['budget_env_s']:.0f}"
             out.append(
                 f"| {r['rank']} | {r['policy']} | {r['seeds']} | {r['success_rate']:.3f} "
-                f"[{r['success_low']:.3f}, {r['success_high']:.3f}] | {r['iqm_score']:.3f} "
-                f"[{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {_num(r['mean_j_m'], 1e3)} | "
+                f"[{r['success_low']:.3f}, {r['success_high']:.3f}] | {_interval(r, 'iqm')} | "
+                f"{_num(r['mean_j_m'], 1e3)} | "
                 f"{_num(r['median_j_m'], 1e3)} | {_num(r['voltage_tv_median_v_per_s'], digits=0)} | "
                 f"{_num(r['time_on_stop_mean_s'], digits=3)} | {_interface(r)} | {budget} |"
             )
@@ -376,8 +482,8 @@ def render_leaderboard(
             )  # fmt: skip
             out.append(
                 f"| {a} | {b} | {j['a_better']} / {j['b_better']} / {j['ties']} | "
-                f"{j['p_holm']:.3g} | {success_cells} | {j['prob_a_better']:.3f} "
-                f"[{j['prob_a_better_low']:.3f}, {j['prob_a_better_high']:.3f}] | {j['verdict']} |"
+                f"{j['p_holm']:.3g} | {success_cells} | {_interval(j, 'prob_a_better')} | "
+                f"{j['verdict']} |"
             )
         out.append("")
     return "\n".join(out)

@@ -70,8 +70,12 @@ _PROBE_OBS = np.array([0.3, 0.0, 0.0, 0.0, 0.2, 0.0, 0.0], dtype=np.float32)
 #: model trained on ``BallBeam-v0`` itself); ``FEATURES``, the features of :mod:`ballbeam_gym.features`
 #: with actions in [-1, 1] (a model trained through ``FeatureVecEnv`` or ``FeatureWrapper``). A
 #: zip's action space tells them apart: [-1, 1] means ``FEATURES``.
+#: ``FEATURES_V1``: :func:`ballbeam_gym.features.features_v1` of ``BallBeam-v1``'s observation
+#: (the features, then the reference's scaled rates: what ``ballbeam-train``'s plain designs see).
 RAW = "raw"
 FEATURES = "features"
+FEATURES_V1 = "features-v1"
+LAYOUTS = (RAW, FEATURES, FEATURES_V1)
 _ENV_ID = "BallBeam-v0"
 
 
@@ -146,13 +150,16 @@ class SB3Policy:
 
     Args:
         model: anything with SB3's ``predict``.
-        layout: ``"raw"`` (the model saw the env's observations) or ``"features"`` (it saw
-            :func:`ballbeam_gym.features.features`).
+        layout: ``"raw"`` (the model saw the env's observations, the first ``width`` values),
+            ``"features"`` (it saw :func:`ballbeam_gym.features.features`) or ``"features-v1"``
+            (:func:`ballbeam_gym.features.features_v1`).
         u_max: the supply (V).
         normalize: an SB3 ``VecNormalize`` whose observation statistics the model was trained
             with, or None.
         action_box: the model's action space ``(low, high)``, mapped linearly onto
-            ``[-u_max, u_max]`` (default: [-1, 1] for ``"features"``, the supply for ``"raw"``).
+            ``[-u_max, u_max]`` (default: [-1, 1] for the features, the supply for ``"raw"``).
+        width: how many of the observation's values the model reads: 5 (``BallBeam-v0``'s) or 7
+            (``BallBeam-v1``'s, with ẏ_d and ÿ_d); ``"features-v1"`` needs 7.
     """
 
     def __init__(
@@ -162,15 +169,24 @@ class SB3Policy:
         u_max: float = 12.0,
         normalize: Any = None,
         action_box: tuple[float, float] | None = None,
+        width: int | None = None,
     ) -> None:
-        if layout not in (RAW, FEATURES):
-            raise ValueError(f"layout must be {RAW!r} or {FEATURES!r}, got {layout!r}")
+        if layout not in LAYOUTS:
+            raise ValueError(f"layout must be one of {list(LAYOUTS)}, got {layout!r}")
+        if width is None:
+            width = 7 if layout == FEATURES_V1 else 5
+        if width not in (5, 7) or ((layout == FEATURES_V1) != (width == 7) and layout != RAW):
+            raise ValueError(
+                f"layout {layout!r} reads {7 if layout == FEATURES_V1 else 5} values, got width "
+                f"{width!r}"
+            )
+        self.width = width
         self.model = model
         self.layout = layout
         self.u_max = float(u_max)
         self.normalize = normalize
         if action_box is None:
-            action_box = (-1.0, 1.0) if layout == FEATURES else (-self.u_max, self.u_max)
+            action_box = (-1.0, 1.0) if layout != RAW else (-self.u_max, self.u_max)
         self.action_box = (float(action_box[0]), float(action_box[1]))
 
     def predict(
@@ -181,12 +197,14 @@ class SB3Policy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
         """Volts for raw observations, deterministic."""
-        from ballbeam_gym.features import features, volts
+        from ballbeam_gym.features import features, features_v1, volts
 
-        # The model saw BallBeam-v0's five values: the benchmark's v1 observation begins with them.
-        obs = np.asarray(observation, dtype=np.float32)[..., :5]
+        # The benchmark's v1 observation begins with BallBeam-v0's five values, then ẏ_d, ÿ_d.
+        obs = np.asarray(observation, dtype=np.float32)[..., : self.width]
         if self.layout == FEATURES:
             obs = features(obs)
+        elif self.layout == FEATURES_V1:
+            obs = features_v1(obs)
         if self.normalize is not None:
             obs = np.asarray(self.normalize.normalize_obs(obs), dtype=np.float32)
         action, state = self.model.predict(
@@ -405,19 +423,32 @@ def _algorithm(data: Mapping[str, Any], override: Any) -> Any:
 TRAINING_ATTRIBUTE = "ballbeam_training"
 
 
-def _known_layouts() -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """The observation spaces a model may have been trained on, by layout."""
+def _known_layouts() -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The observation spaces a model may have been trained on: ``(layout, low, high)``."""
     from ballbeam_gym.env import observation_bounds
-    from ballbeam_gym.features import feature_bounds
+    from ballbeam_gym.features import (
+        ACCEL_SCALE_M_S2,
+        RATE_SCALE_M_S,
+        feature_bounds,
+    )
     from ballbeam_gym.params import BallBeamParams
 
     low, high = observation_bounds(BallBeamParams())
-    return {RAW: (low, high), FEATURES: feature_bounds(low, high)}
+    low1, high1 = observation_bounds(BallBeamParams(), observation="v1")
+    f_low, f_high = feature_bounds(low, high)
+    scale = np.array([RATE_SCALE_M_S, ACCEL_SCALE_M_S2])
+    rates = ((low1[5:7] / scale).astype(np.float32), (high1[5:7] / scale).astype(np.float32))
+    return [
+        (RAW, low, high),
+        (FEATURES, f_low, f_high),
+        (RAW, low1, high1),
+        (FEATURES_V1, np.concatenate([f_low, rates[0]]), np.concatenate([f_high, rates[1]])),
+    ]
 
 
 def _layout_of(obs_low: np.ndarray, obs_high: np.ndarray) -> str | None:
     """The layout whose observation space the model's is (to float32 precision), if any."""
-    for name, (low, high) in _known_layouts().items():
+    for name, low, high in _known_layouts():
         if (
             obs_low.shape == low.shape
             and np.allclose(obs_low, low, rtol=1e-6, atol=1e-7)
@@ -469,11 +500,12 @@ def _sb3_zip(
         raise _fail(
             spec, f"the model's action has shape {act_shape}; expected one voltage, shape (1,)"
         )
-    if obs_shape != (5,):
+    if obs_shape not in ((5,), (7,)):
         raise _fail(
             spec,
-            f"the model observes shape {obs_shape}; expected BallBeam-v0's (5,) [x1, x2, x3, x4, y_d] "
-            "(frame stacks and time features are not supported)",
+            f"the model observes shape {obs_shape}; expected BallBeam-v0's (5,) [x1, x2, x3, x4, "
+            "y_d] or BallBeam-v1's (7,) [..., ẏ_d, ÿ_d] (frame stacks, previews and time "
+            "features are not supported)",
         )
     recorded = (
         data.get(TRAINING_ATTRIBUTE) if isinstance(data.get(TRAINING_ATTRIBUTE), dict) else {}
@@ -489,8 +521,14 @@ def _sb3_zip(
             "BallBeam-v0's nor the FeatureWrapper's, and nothing records what it saw; name it: "
             f":obs={RAW} (the env's observations) or :obs={FEATURES}",
         )
-    if layout not in (RAW, FEATURES):
-        raise _fail(spec, f"obs must be {RAW!r} or {FEATURES!r}, got {layout!r}")
+    if layout not in LAYOUTS:
+        raise _fail(spec, f"obs must be one of {list(LAYOUTS)}, got {layout!r}")
+    if (layout == FEATURES_V1) != (obs_shape == (7,)) and layout != RAW:
+        raise _fail(
+            spec,
+            f"obs={layout} reads {7 if layout == FEATURES_V1 else 5} values; the model observes "
+            f"shape {obs_shape}",
+        )
     frame_skip = options.get("frame_skip", recorded.get("frame_skip"))
     if frame_skip is None:
         raise _fail(
@@ -528,7 +566,7 @@ def _sb3_zip(
     u_max = BallBeamParams().u_max
     policy: Any = SB3Policy(
         model, layout, u_max=u_max, normalize=normalize,
-        action_box=(float(act_low[0]), float(act_high[0])),
+        action_box=(float(act_low[0]), float(act_high[0])), width=obs_shape[0],
     )  # fmt: skip
     if round(hold) > 1:
         policy = HoldPolicy(policy, round(hold))

@@ -69,8 +69,8 @@ def sign_test(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
         b: the second's, on the same episodes in the same order.
 
     Returns:
-        ``{"a_greater": pairs with a > b, "b_greater": with b > a, "equal": the others, "p":
-        two-sided p-value}`` (p = 1 when no pair differs).
+        A dict: ``a_greater`` (pairs with a > b), ``b_greater`` (with b > a), ``equal`` (the
+        others) and ``p`` (the two-sided p-value; 1 when no pair differs).
 
     Raises:
         ValueError: for sequences of different shapes.
@@ -119,9 +119,9 @@ def wilcoxon_paired(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
         b: the same for the second.
 
     Returns:
-        ``{"n": pairs used, "median_difference": median of a - b, "statistic": SciPy's statistic
-        (the smaller of the rank sums of the positive and the negative differences, zero
-        differences' ranks split between them), "p": two-sided p-value}``; with fewer than 2
+        A dict: ``n`` (pairs used), ``median_difference`` (median of a - b), ``statistic``
+        (SciPy's: the smaller of the rank sums of the positive and the negative differences,
+        zero differences' ranks split between them) and ``p`` (two-sided); with fewer than 2
         pairs or when every difference is zero the test does not run: p is 1 and the statistic
         None.
     """

@@ -74,8 +74,10 @@ __all__ = [
     "suite_names",
 ]
 
-#: The shipped agents' training distribution (``agents/configs/*.yml``) and the tuner's:
-#: ``(low, high)`` per feature.
+#: Protocol v1's training box: the distribution the v1 agents and the RL Zoo examples
+#: (``examples/rl_zoo/*.yml``) trained on and the tuner drew from, ``(low, high)`` per feature;
+#: the holdout v1 categories are measured against it. Protocol v2 trains and tunes on
+#: :mod:`ballbeam_gym.lab.distribution` (its ``BOX``), which the v2 suites are measured against.
 TRAINING_BOX: dict[str, tuple[float, float]] = {
     "x1": (0.02, 0.38),
     "x2": (-0.1, 0.1),
@@ -561,6 +563,9 @@ FINGERPRINTS: dict[str, tuple[str, str]] = {
     "holdout": ("1", "7c3b6322849c912f00b9f0e8d8ccf1ca9d59ee711e88688326f3b7d1efeedc49"),
     "tracking": ("2", "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7"),
     "tracking-causal": ("1", "7606ed6c243c8f421e1cecb446f46390428019190b906910d11c7d625217a5a7"),
+    "validation": ("1", "7dca23a2a05405c8d5d45784f2e219a2e9b41571c29a3be40ad17fd1ae0239b8"),
+    "test": ("2", "bcd0315f0a074bc3d239a8041975e7cbb0045d29d18696ff042b65d49f3af802"),
+    "stress": ("1", "4e12c1c889dc468b668454ef17e4016a27be63586ae74cac126d0b0e966cce3f"),
 }
 
 

@@ -1,4 +1,4 @@
-"""Rank policies on the benchmark's suites: scorecard, paired tests, figures and the paper's report.
+"""Rank policies on the benchmark's suites: the leaderboard, paired tests, figures and the paper's report.
 
     ballbeam-compare                                  # every built-in policy, the paper suite
     ballbeam-compare --suite paper --policy tsfadsc smc mine=mypkg.ctrl:MyController
@@ -9,8 +9,14 @@
 Writes into ``--out`` (default: a new folder ``results/compare-<date>-<time>``; an earlier run
 of this project's there is replaced only once everything is written, and files the project did not
 write are never touched, see ``ballbeam_gym.lab.outputs``):
-``scorecard.csv``, ``pairs.csv`` and ``scorecard.md`` (one row per policy, suite and mode, with
-95 % intervals and paired tests), ``episodes.csv`` (every episode's metrics), and with the paper
+``scorecard.csv``, ``pairs.csv`` and ``scorecard.md``: the leaderboard
+(:mod:`ballbeam_gym.lab.leaderboard`, the protocol of ``docs/protocol.md``): one row per policy
+(a family of seeds is one row) and suite with its success and 95 % interval, the cost J, the
+IQM of the normalised score with its stratified-bootstrap interval where the suite's floor and
+oracle are stored (:mod:`ballbeam_gym.lab.oracle`), ranks with ties from paired tests in the
+suite's fixed family, and every pair's tests and probability of improvement;
+``figures/profile-<suite>.png`` (performance profiles), ``episodes.csv`` (every episode's
+metrics), and with the paper
 suite ``metrics.csv``, the paper's figures with every policy overlaid (``figures/``) and the
 reproduction report ``report.md``. Wall-clock values (compute time per step, the run's duration,
 the machine's Pendulum-v1 step) go to ``run.json`` and ``timing.md`` only, so two runs give
@@ -23,6 +29,7 @@ import argparse
 import dataclasses
 import sys
 import time
+from pathlib import Path
 
 from ballbeam_gym.lab import runner
 from ballbeam_gym.lab.benchmark import pendulum_step_time
@@ -38,18 +45,62 @@ from ballbeam_gym.lab.cli import (
     results_folder,
 )
 from ballbeam_gym.lab.experiments import CSV_COLUMNS, paper_rows
+from ballbeam_gym.lab.leaderboard import (
+    SuiteBoard,
+    entries_from_results,
+    leaderboard,
+    write_leaderboard,
+)
 from ballbeam_gym.lab.metrics import METRIC_COLUMNS
+from ballbeam_gym.lab.oracle import stored_costs
 from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.report import EXPLANATIONS, check_claims, metrics_table, render_report
-from ballbeam_gym.lab.resolve import builtin_names
-from ballbeam_gym.lab.scorecard import paired_tests, scorecard_rows, write_scorecard
-from ballbeam_gym.lab.suites import get_suite, suite_names
+from ballbeam_gym.lab.resolve import ResolvedPolicy, builtin_names
+from ballbeam_gym.lab.suites import Suite, get_suite, suite_names
 
 #: What a comparison writes into its folder.
 OUTPUTS = (
     "scorecard.csv", "scorecard.md", "pairs.csv", "episodes.csv", "metrics.csv", "report.md",
     "figures", "timing.md",
 )  # fmt: skip
+
+
+def _boards(
+    resolved: list[ResolvedPolicy], results: dict, suites: dict[str, Suite]
+) -> dict[str, SuiteBoard]:
+    """Each suite's leaderboard; with normalised scores where its floor and oracle are stored."""
+    boards = {}
+    for name, suite in suites.items():
+        per_label = {r.label: results[(r.spec, name)] for r in resolved}
+        entries = entries_from_results(resolved, per_label)
+        try:
+            j_floor, j_oracle = stored_costs(suite)
+            board = leaderboard(
+                entries, suite, track=suite.track, j_floor=j_floor, j_oracle=j_oracle
+            )
+        except (ValueError, ImportError) as err:
+            print(f"{name}: no normalised score ({err})", file=sys.stderr)
+            board = leaderboard(entries, suite, track=suite.track, j_floor=None, j_oracle=None)
+        boards[name] = board
+    return boards
+
+
+def _profiles(boards: dict[str, SuiteBoard], folder: Path) -> None:
+    """The performance profile of each scored suite (``profile-<suite>.png``), with matplotlib."""
+    try:
+        from ballbeam_gym.lab.aggregates import performance_profile_figure
+    except ImportError:  # pragma: no cover - the stats extra brings what the figure needs
+        return
+    for name, board in boards.items():
+        if board.scores:
+            try:
+                performance_profile_figure(
+                    board.scores,
+                    folder / f"profile-{name}.png",
+                    title=f"{name}: performance profiles",
+                )
+            except ImportError as err:
+                print(f"{name}: no profile figure ({err})", file=sys.stderr)
 
 
 @command
@@ -114,10 +165,20 @@ def main(argv: list[str] | None = None) -> int:
 
     command = command_line(argv, "ballbeam-compare")
     with folder as out:
-        rows = scorecard_rows(results, suites, labels)
-        pairs = paired_tests(results, suites, labels)
+        boards = _boards(resolved, results, suites)
+        rows = [r for b in boards.values() for r in b.rows]
+        pairs = [p for b in boards.values() for p in b.pairs]
         header = f"Generated by `{command}`."
-        write_scorecard(rows, pairs, suites, out, header)
+        unscored = [n for n, b in boards.items() if not b.scores]
+        if unscored:
+            header += (
+                f" No normalised score on {', '.join(unscored)}: no stored oracle results for "
+                "the suite's version (`python -m ballbeam_gym.lab.oracle`; a `--seconds` run "
+                "is another version), or rliable missing (the `stats` extra)."
+            )
+        write_leaderboard(rows, pairs, out, header)
+        if not args.no_figures:
+            _profiles(boards, out / "figures")
         episode_rows = [
             {
                 "policy": labels[spec],
