@@ -325,7 +325,18 @@ def _tiny_config(name):
     return cfg
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in CONFIG_DIR.glob("*.yml")))
+#: The configs whose short run is in the default test run (one on-policy, one off-policy); the
+#: others' (residual-tsfadsc alone takes 85 s) run with -m slow.
+QUICK_CONFIGS = ("ppo", "td3")
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        n if n in QUICK_CONFIGS else pytest.param(n, marks=pytest.mark.slow)
+        for n in sorted(p.stem for p in CONFIG_DIR.glob("*.yml"))
+    ],
+)
 def test_short_training_run_of_each_config_exports_what_the_model_does(name, tmp_path):
     cfg = _tiny_config(name)
     stem = train_seed(
@@ -414,6 +425,7 @@ def test_shipping_refuses_a_worse_agent_and_an_unevaluated_one(tmp_path):
     assert {p.name: p.read_bytes() for p in (folder / "sac").iterdir()} == before
 
 
+@pytest.mark.slow  # 33-52 s each: whole rig episodes of two agents
 @pytest.mark.parametrize("name", ["sac-rig@0", "residual-tsfadsc@0"])
 def test_shipped_rig_agents_meet_the_rig_bar(name):
     quality = check(agents.load(name), "rig")

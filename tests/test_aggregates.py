@@ -150,3 +150,35 @@ def test_performance_profile_figure_is_a_png_with_the_same_bytes_every_time(tmp_
 def test_aggregates_refuse_bad_input(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+def test_learning_curves_are_rliables_iqm_per_point_with_the_seeds_counted(tmp_path):
+    from ballbeam_gym.lab.aggregates import learning_curve_figure, learning_curves
+
+    rng = np.random.default_rng(3)
+    seeds, episodes, points = 5, 12, 4
+    J = (
+        rng.uniform(0.001, 0.02, (seeds, points, episodes))
+        / np.arange(1, points + 1)[None, :, None]
+    )
+    logs = {
+        "fam": [
+            [{"training_env_s": 100.0 * (k + 1), "J": J[s, k].tolist()} for k in range(points)]
+            for s in range(seeds)
+        ]
+    }
+    (curve,) = learning_curves(logs, reps=300, seed=1).values()
+    assert curve.seeds == seeds and curve.env_s.tolist() == [100.0, 200.0, 300.0, 400.0]
+    for k in range(points):
+        flat = np.sort(J[:, k, :].ravel())
+        n = flat.size  # 60: the IQM is the mean of the middle half (rliable: trimmed 25 % a side)
+        assert curve.value[k] == pytest.approx(flat[n // 4 : n - n // 4].mean(), rel=1e-12)
+        assert curve.low[k] <= curve.value[k] <= curve.high[k]
+    assert np.all(np.diff(curve.value) < 0)  # the constructed curve improves
+    again = learning_curves(logs, reps=300, seed=1)["fam"]
+    assert np.array_equal(again.low, curve.low)  # seeded
+    path = learning_curve_figure({"fam": curve}, tmp_path / "curve.png")
+    assert path.stat().st_size > 1000
+    bad = {"fam": [logs["fam"][0], logs["fam"][1][:-1]]}
+    with pytest.raises(ValueError, match="different env-seconds"):
+        learning_curves(bad)

@@ -51,8 +51,11 @@ __all__ = [
     "CONFIDENCE",
     "REPS",
     "TAU",
+    "Curve",
     "Estimate",
     "iqm",
+    "learning_curve_figure",
+    "learning_curves",
     "performance_profile_figure",
     "performance_profiles",
     "probability_of_improvement",
@@ -320,6 +323,137 @@ def performance_profile_figure(
         ax.axvline(0.0, color="0.6", linewidth=0.8, linestyle=":")
         ax.axvline(1.0, color="0.6", linewidth=0.8, linestyle=":")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+        if title:
+            ax.set_title(title)
+        fig.tight_layout()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=120, metadata={"Software": None})
+    finally:
+        plt.close(fig)
+    return path
+
+
+# --- learning curves ---------------------------------------------------------------------------------
+class Curve(NamedTuple):
+    """A family's learning curve: the IQM of a per-episode value over seeds x episodes at each point.
+
+    Attributes:
+        env_s: the training's simulated env-seconds at each evaluation ``(points,)``.
+        value: the IQM at each point ``(points,)``.
+        low: the interval's lower end ``(points,)``.
+        high: its upper end ``(points,)``.
+        seeds: the runs (training seeds) it aggregates.
+    """
+
+    env_s: np.ndarray
+    value: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    seeds: int
+
+
+def learning_curves(
+    logs: Mapping[str, list[list[Mapping[str, Any]]]],
+    key: str = "J",
+    *,
+    reps: int = REPS,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> dict[str, Curve]:
+    """Each family's learning curve from its seeds' validation logs, with rliable's intervals.
+
+    A seed's log is the trainer's ``validation.json``: one record per evaluation with
+    ``training_env_s`` and the per-episode values under ``key`` (the cost J, m, per validation
+    episode). At each evaluation the matrix ``(seeds, episodes)`` is aggregated by its IQM with a
+    stratified-bootstrap interval over seeds and episodes, as rliable's sample-efficiency curves
+    are (``get_interval_estimates`` on ``(runs, tasks, points)``).
+
+    Args:
+        logs: per family, per seed, the evaluation records.
+        key: the per-episode values' key.
+        reps: bootstrap replications.
+        confidence: the interval's coverage.
+        seed: the bootstrap's seed.
+
+    Returns:
+        ``{family: Curve}``.
+
+    Raises:
+        ValueError: for a family without seeds, or seeds evaluated at different points or on
+            different numbers of episodes.
+    """
+    library, metrics = _rliable()
+    reps, confidence, seed = _options(reps, confidence, seed)
+    out = {}
+    for family, runs in logs.items():
+        if not runs or any(not run for run in runs):
+            raise ValueError(f"family {family!r} needs at least one seed with evaluations")
+        points = [tuple(float(r["training_env_s"]) for r in run) for run in runs]
+        if len(set(points)) != 1:
+            raise ValueError(
+                f"family {family!r}: its seeds were evaluated at different env-seconds "
+                f"({[p[:3] for p in points]}...); a curve needs the same points"
+            )
+        try:
+            x = np.array([[r[key] for r in run] for run in runs], dtype=np.float64)
+        except (KeyError, ValueError) as err:
+            raise ValueError(
+                f"family {family!r}: records need {key!r} lists of one length: {err}"
+            ) from None
+        if x.ndim != 3 or not np.isfinite(x).all():
+            raise ValueError(f"family {family!r}: {key!r} must be finite, one value per episode")
+        x = np.transpose(x, (0, 2, 1))  # (runs, episodes, points)
+        with _global_seed(seed):
+            point, interval = library.get_interval_estimates(
+                {family: x},
+                lambda s: np.array([metrics.aggregate_iqm(s[..., t]) for t in range(s.shape[-1])]),
+                task_bootstrap=True,
+                reps=reps,
+                confidence_interval_size=confidence,
+            )
+        low, high = interval[family]
+        out[family] = Curve(np.array(points[0]), point[family], low, high, len(runs))
+    return out
+
+
+def learning_curve_figure(
+    curves: Mapping[str, Curve], path: str | Path, ylabel: str = "IQM of the cost J (mm)",
+    scale: float = 1e3, title: str = "",
+) -> Path:  # fmt: skip
+    """Draw learning curves with their bands into a PNG (rliable's ``plot_sample_efficiency_curve``).
+
+    Args:
+        curves: from :func:`learning_curves`.
+        path: the PNG.
+        ylabel: the y axis' label.
+        scale: applied to the values (1e3: J in mm).
+        title: the figure's title.
+
+    Returns:
+        The path.
+    """
+    if not curves:
+        raise ValueError("learning_curve_figure needs at least one curve")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import plot_utils
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    try:
+        for name, c in curves.items():
+            plot_utils.plot_sample_efficiency_curve(
+                c.env_s / 1e3,
+                {f"{name} ({c.seeds} seeds)": c.value * scale},
+                {f"{name} ({c.seeds} seeds)": np.stack([c.low, c.high]) * scale},
+                algorithms=[f"{name} ({c.seeds} seeds)"],
+                xlabel="training (simulated env-ks)",
+                ylabel=ylabel,
+                ax=ax,
+            )
+        ax.legend(fontsize="small", frameon=False)
         if title:
             ax.set_title(title)
         fig.tight_layout()
