@@ -277,11 +277,15 @@ def test_agents_train_run_and_its_export_stem(train_run):
     )  # fmt: skip
     best = resolve_policy(str(folder / "best_model.zip"))
     start = np.ones(len(OBS), dtype=bool)
+    rates = np.random.default_rng(1).uniform(-0.1, 0.1, (len(OBS), 2)).astype(np.float32)
+    v1 = np.hstack([OBS, rates])  # the trainer's designs read BallBeam-v1's reference rates
     assert_allclose(
-        best.predict(OBS, episode_start=start)[0].reshape(-1),
-        resolved.predict(OBS, episode_start=start)[0].reshape(-1),
+        best.predict(v1, episode_start=start)[0].reshape(-1),
+        resolved.predict(v1, episode_start=start)[0].reshape(-1),
         atol=1e-3,
     )
+    with pytest.raises(ValueError, match="reads 7 values of the observation"):
+        best.predict(OBS, episode_start=start)
 
 
 # --- bad specs -------------------------------------------------------------------------------------

@@ -200,7 +200,14 @@ class SB3Policy:
         from ballbeam_gym.features import features, features_v1, volts
 
         # The benchmark's v1 observation begins with BallBeam-v0's five values, then ẏ_d, ÿ_d.
-        obs = np.asarray(observation, dtype=np.float32)[..., : self.width]
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.shape[-1] < self.width:
+            raise ValueError(
+                f"this model reads {self.width} values of the observation (layout "
+                f"{self.layout!r}: BallBeam-v1's [x1, x2, x3, x4, y_d, ẏ_d, ÿ_d]), got "
+                f"{obs.shape[-1]}"
+            )
+        obs = obs[..., : self.width]
         if self.layout == FEATURES:
             obs = features(obs)
         elif self.layout == FEATURES_V1:
