@@ -320,7 +320,8 @@ def _holdout() -> Suite:
         )
     return Suite(
         "holdout", "1", "240 episodes outside the training distribution: ends, rolling balls, "
-        "light, heavy and odd-sized balls, extreme setpoints; pulses, mismatch, rig with noise",
+        "light, heavy and odd-sized balls, extreme setpoints; pulses, mismatch, rig with noise; "
+        "protocol v1's test split, kept for history: design choices were made on it",
         "band", tuple(episodes),
     )  # fmt: skip
 
