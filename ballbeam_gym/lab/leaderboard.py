@@ -58,12 +58,14 @@ __all__ = [
     "TRACKS",
     "Entry",
     "SuiteBoard",
+    "design_budget",
     "entries_from_results",
     "leaderboard",
     "policy_interface",
     "render_leaderboard",
     "run_costs",
     "write_leaderboard",
+    "write_profiles",
 ]
 
 #: The suites' information tracks: the policy sees only the present (``causal``) or also the
@@ -164,7 +166,7 @@ def policy_interface(policy: Any) -> tuple[float | None, str | None]:
 BUDGET_KEYS = ("budget_env_s", "budget_episode_seconds")
 
 
-def _budget(provenance: Mapping[str, Any]) -> float | None:
+def design_budget(provenance: Mapping[str, Any]) -> float | None:
     """A resolved policy's design cost (env-s) from its provenance, or None (a default design)."""
     sources = [provenance]
     while isinstance(sources[-1].get("provenance"), Mapping):  # a file's own provenance, nested
@@ -200,7 +202,7 @@ def entries_from_results(
         groups.setdefault(key, []).append(r)
     entries = []
     for label, members in groups.items():
-        budgets = [_budget(m.provenance) for m in members]
+        budgets = [design_budget(m.provenance) for m in members]
         period, measurement = policy_interface(members[0].policy)
         family = members[0].family or ""
         entries.append(
@@ -514,3 +516,24 @@ def write_leaderboard(
     md = out / "scorecard.md"
     md.write_text(render_leaderboard(rows, pairs, header) + "\n")
     return [*paths, md]
+
+
+def write_profiles(boards: Mapping[str, SuiteBoard], folder: str | Path) -> list[Path]:
+    """Each scored suite's performance profiles, ``<folder>/profile-<suite>.png``.
+
+    Needs the ``stats`` extra (rliable, and matplotlib); a suite without normalised scores has
+    no figure. Returns the paths written.
+    """
+    from .aggregates import performance_profile_figure
+
+    paths = []
+    for name, board in boards.items():
+        if board.scores:
+            paths.append(
+                performance_profile_figure(
+                    board.scores,
+                    Path(folder) / f"profile-{name}.png",
+                    title=f"{name}: performance profiles",
+                )
+            )
+    return paths

@@ -2,7 +2,8 @@
 
 | Command | Module | What |
 |---------|--------|------|
-| ``ballbeam-compare`` | :mod:`.compare` | rank policies on suites: scorecard, paired tests, figures |
+| ``ballbeam-compare`` | :mod:`.compare` | rank policies on suites: the leaderboard, paired tests, figures |
+| ``ballbeam-leaderboard`` | :mod:`.leaderboard` | one leaderboard from several comparison runs |
 | ``ballbeam-sweep`` | :mod:`.sweep` | a robustness sweep over balls, impulses, starts, setpoints |
 | ``ballbeam-tune`` | :mod:`.tune` | tune a controller on Optuna with a budget of env-seconds |
 | ``ballbeam-report`` | :mod:`.report` | the reproduction report of the paper's statements |
@@ -17,6 +18,7 @@ wrappers around them.
 #: The commands by name: their module's path.
 COMMANDS = {
     "compare": "ballbeam_gym.lab.commands.compare",
+    "leaderboard": "ballbeam_gym.lab.commands.leaderboard",
     "sweep": "ballbeam_gym.lab.commands.sweep",
     "tune": "ballbeam_gym.lab.commands.tune",
     "report": "ballbeam_gym.lab.commands.report",

@@ -29,7 +29,6 @@ import argparse
 import dataclasses
 import sys
 import time
-from pathlib import Path
 
 from ballbeam_gym.lab import runner
 from ballbeam_gym.lab.benchmark import pendulum_step_time
@@ -50,6 +49,7 @@ from ballbeam_gym.lab.leaderboard import (
     entries_from_results,
     leaderboard,
     write_leaderboard,
+    write_profiles,
 )
 from ballbeam_gym.lab.metrics import METRIC_COLUMNS
 from ballbeam_gym.lab.oracle import stored_costs
@@ -83,24 +83,6 @@ def _boards(
             board = leaderboard(entries, suite, track=suite.track, j_floor=None, j_oracle=None)
         boards[name] = board
     return boards
-
-
-def _profiles(boards: dict[str, SuiteBoard], folder: Path) -> None:
-    """The performance profile of each scored suite (``profile-<suite>.png``), with matplotlib."""
-    try:
-        from ballbeam_gym.lab.aggregates import performance_profile_figure
-    except ImportError:  # pragma: no cover - the stats extra brings what the figure needs
-        return
-    for name, board in boards.items():
-        if board.scores:
-            try:
-                performance_profile_figure(
-                    board.scores,
-                    folder / f"profile-{name}.png",
-                    title=f"{name}: performance profiles",
-                )
-            except ImportError as err:
-                print(f"{name}: no profile figure ({err})", file=sys.stderr)
 
 
 @command
@@ -178,7 +160,10 @@ def main(argv: list[str] | None = None) -> int:
             )
         write_leaderboard(rows, pairs, out, header)
         if not args.no_figures:
-            _profiles(boards, out / "figures")
+            try:
+                write_profiles(boards, out / "figures")
+            except ImportError as err:
+                print(f"no profile figures ({err})", file=sys.stderr)
         episode_rows = [
             {
                 "policy": labels[spec],
