@@ -11,7 +11,8 @@ oracle. The oracle is the registered ``nmpc`` with everything a controller could
   episodes, else ``"nominal"``);
 * **the reference over its whole horizon**: the env's preview (``preview_steps = horizon + 1``
   values of y_d, 20 ms apart; ``reference="preview"``);
-* **a long horizon**: :data:`HORIZON` steps of 20 ms (1 s, against the default ``nmpc``'s 0.3 s);
+* **a long horizon**: :data:`HORIZON` steps of 20 ms (0.5 s, against the default ``nmpc``'s 0.3 s;
+  on test episode 0, 1 s changed J by 0.03 % at 2.5 times the compute);
 * **exact measurements**: no rig (no ADC, encoder, noise, delay or PWM grid), the last sample
   (``measurement="last"``).
 

@@ -3,8 +3,18 @@
 | Suite | Version | Episodes | What |
 |-------|---------|----------|------|
 | ``paper`` | 1 | 8 | the paper's cases 1-4, in simulation and under the default rig model |
-| ``holdout`` | 1 | 240 | a test distribution disjoint from the agents' training and the tuner's distribution |
-| ``tracking`` | 1 | 30 | time-varying references: sines, square steps, slow ramps |
+| ``validation`` | 1 | 120 | protocol v2's validation split: where every design choice is made |
+| ``test`` | 2 | 240 | protocol v2's test split, new seeds: never used for any choice |
+| ``stress`` | 1 | 120 | two or three categories outside the distribution at once, further out |
+| ``tracking`` | 2 | 30 | time-varying references on the ``preview`` track (1 s of y_d ahead) |
+| ``tracking-causal`` | 1 | 30 | the same episodes on the ``causal`` track |
+| ``holdout`` | 1 | 240 | protocol v1's test split, kept for history: design choices were made on it |
+
+The v2 suites (``validation``, ``test``, ``stress``) are draws of the one training and tuning
+distribution (:mod:`ballbeam_gym.lab.distribution`) with one feature (``stress``: two or three)
+moved outside it by a documented margin (:data:`CATEGORIES`, :data:`STRESS_RANGES`,
+:func:`margins`; the table is in ``docs/benchmark.md``). The rest of this docstring describes
+protocol v1's holdout suite.
 
 An :class:`Episode` is plain data (JSON-able: the suite's fingerprint is the SHA-256 of its
 canonical JSON); :meth:`Episode.reset_options` turns it into the env's reset options. Results
