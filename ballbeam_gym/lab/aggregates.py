@@ -419,7 +419,7 @@ def learning_curves(
 
 def learning_curve_figure(
     curves: Mapping[str, Curve], path: str | Path, ylabel: str = "IQM of the cost J (mm)",
-    scale: float = 1e3, title: str = "",
+    scale: float = 1e3, title: str = "", log: bool = True,
 ) -> Path:  # fmt: skip
     """Draw learning curves with their bands into a PNG (rliable's ``plot_sample_efficiency_curve``).
 
@@ -429,6 +429,7 @@ def learning_curve_figure(
         ylabel: the y axis' label.
         scale: applied to the values (1e3: J in mm).
         title: the figure's title.
+        log: a logarithmic y axis (J spans orders of magnitude early in training).
 
     Returns:
         The path.
@@ -453,6 +454,8 @@ def learning_curve_figure(
                 ylabel=ylabel,
                 ax=ax,
             )
+        if log:
+            ax.set_yscale("log")
         ax.legend(fontsize="small", frameon=False)
         if title:
             ax.set_title(title)
