@@ -182,3 +182,26 @@ def test_learning_curves_are_rliables_iqm_per_point_with_the_seeds_counted(tmp_p
     bad = {"fam": [logs["fam"][0], logs["fam"][1][:-1]]}
     with pytest.raises(ValueError, match="different env-seconds"):
         learning_curves(bad)
+
+
+def test_the_learning_curve_script_reads_a_training_folder(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    rng = np.random.default_rng(0)
+    for seed in range(2):
+        (tmp_path / "run" / str(seed)).mkdir(parents=True)
+        log = [{"training_env_s": 2000.0 * (k + 1), "J": rng.uniform(0.005, 0.02, 6).tolist()}
+               for k in range(3)]  # fmt: skip
+        (tmp_path / "run" / str(seed) / "validation.json").write_text(json.dumps(log))
+    done = subprocess.run(
+        [sys.executable, "scripts/learning_curves.py", f"fam={tmp_path / 'run'}", "--out",
+         str(tmp_path / "lc.png")],
+        cwd=root, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "## fam (2 seeds)" in done.stdout and (tmp_path / "lc.png").stat().st_size > 1000
+    assert done.stdout.count("\n| ") == 3 + 1  # the header row and one row per evaluation
