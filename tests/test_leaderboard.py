@@ -314,3 +314,11 @@ def test_a_tuned_configurations_budget_is_its_studys_episode_seconds():
     spent = tuned.provenance["provenance"]["provenance"]["budget_episode_seconds"]
     (entry,) = entries_from_results([tuned], {tuned.label: _run(FLOOR)})
     assert entry.budget_env_s == spent > 0
+
+
+def test_labels_name_at_seed_are_the_seeds_of_one_family():
+    from ballbeam_gym.lab.leaderboard import family_of
+
+    assert family_of("ppo@3", "ppo") == "ppo" and family_of("mine@0") == "mine"
+    assert family_of("x@y@12") == "x@y" and family_of("lqr") is None
+    assert family_of("a@b") is None and family_of("tuned", "fam") == "fam"

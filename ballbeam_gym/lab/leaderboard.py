@@ -34,6 +34,7 @@ interval of ``seeds x episodes`` draws would be too narrow. For one run both are
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,6 +61,7 @@ __all__ = [
     "SuiteBoard",
     "design_budget",
     "entries_from_results",
+    "family_of",
     "leaderboard",
     "policy_interface",
     "render_leaderboard",
@@ -179,14 +181,31 @@ def design_budget(provenance: Mapping[str, Any]) -> float | None:
     return None
 
 
+_SEED_LABEL = re.compile(r"^(.+)@([0-9]+)$")
+
+
+def family_of(label: str, family: str | None = None) -> str | None:
+    """The family a row's label makes it a seed of, or None.
+
+    A registered family's member (``ppo@3``, with its ``family``) and any label of the form
+    ``NAME@SEED`` (``mine@0=runs/a/0 mine@1=runs/a/1``: the seeds of one design, trained apart)
+    belong to the family ``NAME``.
+    """
+    match = _SEED_LABEL.match(label)
+    if match is not None:
+        return match.group(1)
+    return family or None
+
+
 def entries_from_results(
     resolved: Sequence[Any], results: Mapping[str, Sequence[EpisodeResult]]
 ) -> list[Entry]:
     """The leaderboard's entries of one suite from resolved policies and their results.
 
-    The seeds of one family (``ppo@0``, ``ppo@1``, ... from one spec ``ppo``) become one entry
-    labelled by the family's spec label, its runs the seeds'; its budget is the sum of the seeds'
-    (each was trained). Every other policy is an entry of one run.
+    The seeds of one family (``ppo@0``, ``ppo@1``, ... from one spec ``ppo``, or any labels
+    ``NAME@SEED``, :func:`family_of`) become one entry labelled by the family's name, its runs
+    the seeds'; its budget is the sum of the seeds' (each was trained). Every other policy is an
+    entry of one run.
 
     Args:
         resolved: :class:`~ballbeam_gym.lab.resolve.ResolvedPolicy` objects (``label``,
@@ -198,13 +217,12 @@ def entries_from_results(
     """
     groups: dict[str, list[Any]] = {}
     for r in resolved:
-        key = r.label.rpartition("@")[0] if r.family and "@" in r.label else r.label
-        groups.setdefault(key, []).append(r)
+        groups.setdefault(family_of(r.label, r.family) or r.label, []).append(r)
     entries = []
     for label, members in groups.items():
         budgets = [design_budget(m.provenance) for m in members]
         period, measurement = policy_interface(members[0].policy)
-        family = members[0].family or ""
+        family = family_of(members[0].label, members[0].family) or ""
         entries.append(
             Entry(
                 policy=label,

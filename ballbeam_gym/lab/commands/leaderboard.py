@@ -32,6 +32,7 @@ from ballbeam_gym.lab.leaderboard import (
     Entry,
     SuiteBoard,
     design_budget,
+    family_of,
     leaderboard,
     policy_interface,
     write_leaderboard,
@@ -99,8 +100,7 @@ def _entries(
             if label in owner:
                 raise ValueError(f"policy {label!r} is in both {owner[label]} and {folder}")
             owner[label] = folder
-            family = (policy.get("provenance") or {}).get("family")
-            key = label.rpartition("@")[0] if family and "@" in label else label
+            key = family_of(label, (policy.get("provenance") or {}).get("family")) or label
             groups.setdefault(key, []).append((policy, results[(label, suite)]))
     entries = []
     for key, members in groups.items():
@@ -114,7 +114,8 @@ def _entries(
             Entry(
                 policy=key,
                 runs=[r for _, r in members],
-                family=(first.get("provenance") or {}).get("family") or "",
+                family=family_of(first["label"], (first.get("provenance") or {}).get("family"))
+                or "",
                 budget_env_s=None if None in budgets else float(sum(budgets)),  # type: ignore[arg-type]
                 decision_period_ms=period,
                 measurement=measurement,
