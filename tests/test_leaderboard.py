@@ -322,3 +322,12 @@ def test_labels_name_at_seed_are_the_seeds_of_one_family():
     assert family_of("ppo@3", "ppo") == "ppo" and family_of("mine@0") == "mine"
     assert family_of("x@y@12") == "x@y" and family_of("lqr") is None
     assert family_of("a@b") is None and family_of("tuned", "fam") == "fam"
+
+
+def test_a_design_budget_is_found_in_a_files_metadata_or_nested_provenance():
+    from ballbeam_gym.lab.leaderboard import design_budget
+
+    assert design_budget({"loader": "agent-export", "metadata": {"budget_env_s": 52000.0}}) == 52000
+    assert design_budget({"provenance": {"provenance": {"budget_episode_seconds": 7.0}}}) == 7.0
+    assert design_budget({"name": "lqr"}) is None
+    assert design_budget({"metadata": {"budget_env_s": True}}) is None  # a flag is no budget

@@ -170,9 +170,13 @@ BUDGET_KEYS = ("budget_env_s", "budget_episode_seconds")
 
 def design_budget(provenance: Mapping[str, Any]) -> float | None:
     """A resolved policy's design cost (env-s) from its provenance, or None (a default design)."""
-    sources = [provenance]
-    while isinstance(sources[-1].get("provenance"), Mapping):  # a file's own provenance, nested
-        sources.append(sources[-1]["provenance"])
+    sources, stack = [], [provenance]
+    while stack:  # a file's own record, nested under "provenance" (shipped) or "metadata" (files)
+        source = stack.pop()
+        sources.append(source)
+        stack += [
+            source[k] for k in ("provenance", "metadata") if isinstance(source.get(k), Mapping)
+        ]
     for source in reversed(sources):
         for key in BUDGET_KEYS:
             value = source.get(key)
