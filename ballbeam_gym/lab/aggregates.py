@@ -336,21 +336,13 @@ def performance_profile_figure(
 
 # --- learning curves ---------------------------------------------------------------------------------
 class Curve(NamedTuple):
-    """A family's learning curve: the IQM of a per-episode value over seeds x episodes at each point.
+    """A family's learning curve: the IQM of a per-episode value over seeds x episodes at each point."""
 
-    Attributes:
-        env_s: the training's simulated env-seconds at each evaluation ``(points,)``.
-        value: the IQM at each point ``(points,)``.
-        low: the interval's lower end ``(points,)``.
-        high: its upper end ``(points,)``.
-        seeds: the runs (training seeds) it aggregates.
-    """
-
-    env_s: np.ndarray
-    value: np.ndarray
-    low: np.ndarray
-    high: np.ndarray
-    seeds: int
+    env_s: np.ndarray  #: the training's simulated env-seconds at each evaluation ``(points,)``.
+    value: np.ndarray  #: the IQM at each point ``(points,)``.
+    low: np.ndarray  #: the interval's lower end ``(points,)``.
+    high: np.ndarray  #: its upper end ``(points,)``.
+    seeds: int  #: the runs (training seeds) it aggregates.
 
 
 def learning_curves(
