@@ -93,3 +93,31 @@ def test_the_shipped_files_are_plain_json():
         data = json.loads(path.read_text())
         assert data["format"] == oracle.FORMAT and data["oracle"]["policy"] == "nmpc"
     assert isinstance(get_suite("test"), Suite)
+
+
+#: A sample of test episodes: the oracle's closest calls in results of every built-in policy
+#: (ballbeam-compare --suite test, this commit's run): 62 (a rolling ball; the NMPC came within
+#: 0.11 mm of J below it), 117, 147, 203 (where the tuned TSFADSC, sac-rig and LQR came closest)
+#: and 31 (a ball lost by every policy and by the oracle).
+SAMPLE = (31, 62, 117, 147, 203)
+
+
+@pytest.mark.skipif("test" not in STORED, reason="no stored oracle results for the test suite")
+@pytest.mark.parametrize("spec", ["tsfadsc-tuned", "sac-rig@0", "lqr"])
+def test_no_built_in_policy_beats_the_oracle_beyond_noise_on_a_sample(spec):
+    from ballbeam_gym.lab.resolve import resolve_policy
+    from ballbeam_gym.lab.runner import run_episodes
+
+    suite = get_suite("test")
+    stored = oracle.read_oracle(suite)
+    episodes = [suite.episodes[i] for i in SAMPLE]
+    results = run_episodes(
+        resolve_policy(spec), episodes, success_rule=suite.success, env_kwargs=suite.env_kwargs
+    )
+    for r, e in zip(results, episodes, strict=True):
+        J, J_oracle = episode_cost(r.metrics, e.seconds), stored.J[e.index]
+        if r.metrics["success"]:
+            # balanced: at least as costly as the oracle, up to 1 % (or 0.1 mm) of noise
+            assert J >= J_oracle - max(0.01 * J_oracle, EPS), (spec, e.index, J, J_oracle)
+        # nothing balances an episode the oracle loses (on this sample; on all of test, see docs)
+        assert stored.metrics[e.index]["success"] or not r.metrics["success"], (spec, e.index)
