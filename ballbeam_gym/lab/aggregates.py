@@ -265,6 +265,15 @@ def performance_profiles(
     return out
 
 
+def _save_figure(fig: Any, path: str | Path) -> Path:
+    """Save a figure as a PNG without a timestamp or software tag (equal runs, equal bytes)."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120, metadata={"Software": None})
+    return path
+
+
 def performance_profile_figure(
     scores: Mapping[str, ArrayLike],
     path: str | Path,
@@ -325,13 +334,9 @@ def performance_profile_figure(
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
         if title:
             ax.set_title(title)
-        fig.tight_layout()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120, metadata={"Software": None})
+        return _save_figure(fig, path)
     finally:
         plt.close(fig)
-    return path
 
 
 # --- learning curves ---------------------------------------------------------------------------------
@@ -451,10 +456,6 @@ def learning_curve_figure(
         ax.legend(fontsize="small", frameon=False)
         if title:
             ax.set_title(title)
-        fig.tight_layout()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120, metadata={"Software": None})
+        return _save_figure(fig, path)
     finally:
         plt.close(fig)
-    return path

@@ -66,6 +66,7 @@ __all__ = [
     "policy_interface",
     "render_leaderboard",
     "run_costs",
+    "suite_board",
     "write_leaderboard",
     "write_profiles",
 ]
@@ -540,14 +541,35 @@ def write_leaderboard(
     return [*paths, md]
 
 
+def suite_board(entries: Sequence[Entry], suite: Suite) -> SuiteBoard:
+    """The suite's leaderboard, scored where its floor and oracle are stored, else J and ranks only.
+
+    Why a suite has no score (no stored results for its version, or rliable missing) is printed
+    to stderr.
+    """
+    import sys
+
+    from .oracle import stored_costs
+
+    try:
+        j_floor, j_oracle = stored_costs(suite)
+        return leaderboard(entries, suite, track=suite.track, j_floor=j_floor, j_oracle=j_oracle)
+    except (ValueError, ImportError) as err:
+        print(f"{suite.name}: no normalised score ({err})", file=sys.stderr)
+        return leaderboard(entries, suite, track=suite.track, j_floor=None, j_oracle=None)
+
+
 def write_profiles(boards: Mapping[str, SuiteBoard], folder: str | Path) -> list[Path]:
     """Each scored suite's performance profiles, ``<folder>/profile-<suite>.png``.
 
     Needs the ``stats`` extra (rliable, and matplotlib); a suite without normalised scores has
     no figure. Returns the paths written.
     """
-    from .aggregates import performance_profile_figure
-
+    try:
+        from .aggregates import performance_profile_figure
+    except ImportError as err:  # pragma: no cover - the stats extra brings it
+        print(f"no profile figures ({err})", file=__import__("sys").stderr)
+        return []
     paths = []
     for name, board in boards.items():
         if board.scores:

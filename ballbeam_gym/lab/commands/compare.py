@@ -47,12 +47,11 @@ from ballbeam_gym.lab.experiments import CSV_COLUMNS, paper_rows
 from ballbeam_gym.lab.leaderboard import (
     SuiteBoard,
     entries_from_results,
-    leaderboard,
+    suite_board,
     write_leaderboard,
     write_profiles,
 )
 from ballbeam_gym.lab.metrics import METRIC_COLUMNS
-from ballbeam_gym.lab.oracle import stored_costs
 from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.report import EXPLANATIONS, check_claims, metrics_table, render_report
 from ballbeam_gym.lab.resolve import ResolvedPolicy, builtin_names
@@ -73,14 +72,7 @@ def _boards(
     for name, suite in suites.items():
         per_label = {r.label: results[(r.spec, name)] for r in resolved}
         entries = entries_from_results(resolved, per_label)
-        try:
-            j_floor, j_oracle = stored_costs(suite)
-            board = leaderboard(
-                entries, suite, track=suite.track, j_floor=j_floor, j_oracle=j_oracle
-            )
-        except (ValueError, ImportError) as err:
-            print(f"{name}: no normalised score ({err})", file=sys.stderr)
-            board = leaderboard(entries, suite, track=suite.track, j_floor=None, j_oracle=None)
+        board = suite_board(entries, suite)
         boards[name] = board
     return boards
 
@@ -160,10 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         write_leaderboard(rows, pairs, out, header)
         if not args.no_figures:
-            try:
-                write_profiles(boards, out / "figures")
-            except ImportError as err:
-                print(f"no profile figures ({err})", file=sys.stderr)
+            write_profiles(boards, out / "figures")
         episode_rows = [
             {
                 "policy": labels[spec],
