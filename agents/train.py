@@ -83,13 +83,13 @@ __all__ = [
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 #: The algorithms a config may name.
-ALGORITHMS = ("ppo", "sac", "td3", "tqc")
+ALGORITHMS = ("ppo", "sac", "td3", "tqc", "dagger")
 #: The most seeds one run trains.
 MAX_SEEDS = 100
 _KEYS = (
     "algo", "n_timesteps", "n_envs", "eval_freq", "quality", "agent", "objective", "rig",
     "env_kwargs", "policy_kwargs", "algo_kwargs", "action_noise", "zero_init_output",
-    "distribution", "validation_per_category",
+    "distribution", "validation_per_category", "dagger",
 )  # fmt: skip
 #: The distributions a config may name (``distribution``): the lab's one training distribution.
 DISTRIBUTIONS = ("common",)
@@ -99,7 +99,9 @@ _REQUIRED = ("algo", "n_timesteps", "n_envs", "agent", "quality")
 #: What a seed's folder holds.
 SEED_OUTPUTS = ("final_model.zip", "best_model.zip", "validation.json", "policy.npz", "policy.json")
 #: Provenance fields that hold wall-clock values (the only ones two runs of a seed may differ in).
-TIMING_FIELDS = ("train_seconds", "train_cpu_seconds", "load_average_1min", "cpu_count")
+TIMING_FIELDS = (
+    "train_seconds", "train_cpu_seconds", "load_average_1min", "cpu_count", "teacher_cpu_seconds",
+)  # fmt: skip
 
 
 def _algorithm(name: str) -> Any:
@@ -162,6 +164,15 @@ def load_config(config: str | Path) -> dict[str, Any]:
         AgentSpec.from_dict(data["agent"])
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path}: agent: {err}") from None
+    if data["algo"] == "dagger":
+        from .dagger import DaggerSettings
+
+        try:
+            DaggerSettings.from_dict(data.get("dagger"))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{path}: dagger: {err}") from None
+    elif "dagger" in data:
+        raise ValueError(f"{path}: a dagger block needs algo: dagger, not {data['algo']!r}")
     data["name"] = path.stem
     return data
 
@@ -313,13 +324,20 @@ class ValidationCallback:
 
     def evaluate(self, model: Any, timesteps: int) -> float:
         """Export, run, log; save the model if it is the best so far. Returns its mean J (m)."""
-        from ballbeam_gym.lab.cost import episode_cost
-        from ballbeam_gym.lab.runner import run_episodes
-
         from .export import export
 
         self.last = timesteps
-        policy = export(model, self.spec)
+        before = self.best
+        mean = self.evaluate_policy(export(model, self.spec), timesteps)
+        if mean < before:
+            model.save(self.out / "best_model")
+        return mean
+
+    def evaluate_policy(self, policy: AgentPolicy, timesteps: int) -> float:
+        """Run ``policy`` on the episodes and log it (``timesteps``: decisions so far); its mean J."""
+        from ballbeam_gym.lab.cost import episode_cost
+        from ballbeam_gym.lab.runner import run_episodes
+
         results = run_episodes(policy, self.episodes, env_kwargs=self.env_kwargs)
         costs = [
             episode_cost(r.metrics, e.seconds)
@@ -331,9 +349,7 @@ class ValidationCallback:
             "mean_J": mean, "J": [round(c, 9) for c in costs],
             "success": int(sum(bool(r.metrics["success"]) for r in results)),
         })  # fmt: skip
-        if mean < self.best:
-            self.best = mean
-            model.save(self.out / "best_model")
+        self.best = min(self.best, mean)
         (self.out / "validation.json").write_text(json.dumps(self.log, indent=1) + "\n")
         return mean
 
@@ -392,7 +408,10 @@ def train_seed(
     freq = int(eval_freq if eval_freq is not None else config.get("eval_freq", 25_000))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    train_env, interface = make_envs(config, n, seed)
+    if config["algo"] == "dagger":  # no RL env: the teacher labels its own collections
+        interface = AgentInterface(AgentSpec.from_dict(config["agent"]), dt=0.001)
+    else:
+        train_env, interface = make_envs(config, n, seed)
     env_kwargs, _ = environment(config)
     episodes = validation_episodes(
         int(config.get("validation_per_category", VALIDATION_PER_CATEGORY))
@@ -404,6 +423,13 @@ def train_seed(
         )  # fmt: skip
         episodes = [dataclasses.replace(e, seconds=seconds) for e in episodes]
     validation = ValidationCallback(interface.spec, episodes, env_kwargs, freq, out)
+    if config["algo"] == "dagger":
+        from . import dagger
+
+        return dagger.train_seed(
+            config, seed, out, timesteps=total, n_envs=n, episodes=episodes,
+            validation=validation, command=command, note=note, torch_threads=torch_threads,
+        )  # fmt: skip
     algo = _algorithm(config["algo"])
     kwargs = dict(config.get("algo_kwargs") or {})
     if config.get("action_noise") is not None:
@@ -635,6 +661,7 @@ def _main(argv: list[str] | None = None) -> int:
         add_output_arguments,
         command_line,
         executor_from_args,
+        positive_float,
         positive_int,
         results_folder,
     )
@@ -659,6 +686,10 @@ def _main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--force", action="store_true", help="--ship even if a seed fails its bar or comparison"
     )
+    parser.add_argument(
+        "--validation-seconds", type=positive_float, default=None, metavar="S",
+        help="shorten the validation episodes to S seconds, for a quick look (default: their 20 s)",
+    )  # fmt: skip
     parser.add_argument("--torch-threads", type=positive_int, default=1, help="default: 1")
     parser.add_argument("--note", default="", help="a remark recorded in the exports' JSON")
     parser.add_argument("-v", "--verbose", type=int, default=0)
@@ -685,6 +716,7 @@ def _main(argv: list[str] | None = None) -> int:
         "timesteps": args.timesteps, "n_envs": args.n_envs, "eval_freq": args.eval_freq,
         "progress_bar": serial and sys.stderr.isatty(), "verbose": args.verbose,
         "torch_threads": args.torch_threads, "command": command, "note": args.note,
+        "validation_seconds": args.validation_seconds,
     }  # fmt: skip
     start = time.perf_counter()
     with folder as tmp:

@@ -335,6 +335,7 @@ QUICK_CONFIGS = ("ppo", "td3")
     [
         n if n in QUICK_CONFIGS else pytest.param(n, marks=pytest.mark.slow)
         for n in sorted(p.stem for p in CONFIG_DIR.glob("*.yml"))
+        if load_config(n)["algo"] != "dagger"  # no SB3 model: tests/test_dagger.py
     ],
 )
 def test_short_training_run_of_each_config_exports_what_the_model_does(name, tmp_path):
