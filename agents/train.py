@@ -8,7 +8,7 @@ A config is one of this project's YAML files ``agents/configs/<name>.yml`` (or a
 
 | Key | What |
 |-----|------|
-| ``algo`` | ``ppo``, ``sac``, ``td3`` or ``tqc`` (sb3_contrib) |
+| ``algo`` | ``ppo``, ``sac``, ``td3``, ``tqc`` (sb3_contrib), or ``dagger`` (:mod:`~ballbeam_gym.agents.dagger`) |
 | ``n_timesteps``, ``n_envs``, ``eval_freq`` | decisions in all, envs in parallel, decisions between evaluations |
 | ``quality`` | the bar ``--ship`` applies (:mod:`ballbeam_gym.agents.quality`: ``plain`` or ``rig``) |
 | ``agent`` | the :class:`~ballbeam_gym.agents.policy.AgentSpec`: observation, history, action map, residual |
@@ -18,6 +18,7 @@ A config is one of this project's YAML files ``agents/configs/<name>.yml`` (or a
 | ``policy_kwargs``, ``algo_kwargs`` | the algorithm's (``use_sde`` for gSDE, ``gradient_steps``, ...) |
 | ``action_noise`` | ``null``, ``{type: normal, std}`` or ``{type: ornstein-uhlenbeck, std, theta}`` |
 | ``zero_init_output`` | start the actor's last layer at zero: a residual starts as its base policy |
+| ``dagger`` | with ``algo: dagger``: :class:`~ballbeam_gym.agents.dagger.DaggerSettings` |
 
 Training runs :class:`~ballbeam_gym.agents.envs.DecisionVecEnv` over ``SB3VecEnv.make(n_envs,
 rig=..., frame_skip=1, **env_kwargs)``: the agent decides every 20 ms and its output is held over
@@ -25,6 +26,10 @@ the 1 ms plant (under the rig model when the config has one). A :class:`Validati
 exports the actor every ``eval_freq`` decisions, runs it on 30 episodes of the ``validation``
 suite (three of each category) and keeps the model of the lowest mean cost J: model selection on
 the validation split only, never on the test or stress suites.
+
+A ``dagger`` config has no RL env: its student is fitted to the privileged NMPC's voltages on the
+episodes it collects (:mod:`ballbeam_gym.agents.dagger`), scored on the same validation episodes
+after every iteration, and leaves no SB3 model (``final_model.zip``, ``best_model.zip``).
 
 **Outputs.** ``--out`` (default: a new folder ``runs/<config>-<date>-<time>``; a folder that
 holds an earlier run is refused unless ``--overwrite``, which deletes that run's files first, see

@@ -83,18 +83,21 @@ def _members():
 @pytest.mark.parametrize("name", _members())
 def test_every_shipped_agent_loads_and_acts_single_batched_and_through_evaluate_policy(name):
     policy = agents.load(name)
-    obs = np.array([0.38, 0.0, 0.0, 0.0, 0.2], dtype=np.float32)
+    # an agent of BallBeam-v0's five values, or of v1's seven (the setpoint's derivatives)
+    width = policy.spec.observation_width
+    env_id = "BallBeam-v0" if width == 5 else "BallBeam-v1"
+    obs = np.array([0.38, 0.0, 0.0, 0.0, 0.2, 0.0, 0.0][:width], dtype=np.float32)
     u, state = policy.predict(obs)
     assert u.shape == (1,) and np.isfinite(u).all()
     ub, _ = policy.predict(np.tile(obs, (3, 1)))
     assert ub.shape == (3, 1) and np.isfinite(ub).all()
     kwargs = dict(episode_seconds=0.5)
     single = [
-        evaluate_policy(policy, gym.make("BallBeam-v0", case=c, **kwargs), n_eval_episodes=1,
+        evaluate_policy(policy, gym.make(env_id, case=c, **kwargs), n_eval_episodes=1,
                         return_episode_rewards=True)[0][0]
         for c in (1, 3)
     ]  # fmt: skip
-    venv = DummyVecEnv([lambda c=c: gym.make("BallBeam-v0", case=c, **kwargs) for c in (1, 3)])
+    venv = DummyVecEnv([lambda c=c: gym.make(env_id, case=c, **kwargs) for c in (1, 3)])
     rewards, _ = evaluate_policy(policy, venv, n_eval_episodes=2, return_episode_rewards=True)
     assert sorted(rewards) == pytest.approx(sorted(single), rel=1e-9)
     info = agents.info(name)
@@ -107,8 +110,9 @@ def test_shipped_agents_load_and_run_without_torch(family):
         "import numpy as np\n"
         "from ballbeam_gym import agents\n"
         f"p = agents.load({family + '@0'!r})\n"
-        "u, s = p.predict(np.array([0.38, 0, 0, 0, 0.2], dtype=np.float32))\n"
-        "ub, sb = p.predict(np.tile([0.38, 0, 0, 0, 0.2], (3, 1)))\n"
+        "o = np.array([0.38, 0, 0, 0, 0.2, 0, 0], dtype=np.float32)[: p.spec.observation_width]\n"
+        "u, s = p.predict(o)\n"
+        "ub, sb = p.predict(np.tile(o, (3, 1)))\n"
         "assert u.shape == (1,) and ub.shape == (3, 1) and np.isfinite(ub).all()\n"
         "assert not any(m.split('.')[0] == 'torch' for m in sys.modules)\n"
         "print(float(u[0]))\n"

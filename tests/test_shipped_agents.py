@@ -18,7 +18,7 @@ BEFORE = sorted({key.split("/")[0] for key in RECORDED.files})
 
 
 def test_every_shipped_family_is_in_the_layout_and_the_registry():
-    assert agents.available() == BEFORE  # nothing was lost in the move
+    assert set(BEFORE) <= set(agents.available())  # nothing was lost in the move
     for family in agents.available():
         assert registry.family_seeds(family) == agents.seeds(family)
         for seed in agents.seeds(family):
