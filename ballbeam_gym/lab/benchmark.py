@@ -122,6 +122,39 @@ def predict_cost(policy: Any, batch: int, calls: int, repeats: int = 7) -> float
     return time_per_call(lambda: policy.predict(obs, state=state), calls, repeats)
 
 
+def decision_cost(
+    policy: Any, period_steps: int, calls: int = 2000, repeats: int = 5
+) -> dict[str, float]:
+    """Wall time of a policy's ``predict`` on one ``BallBeam-v1`` observation, call by call.
+
+    A policy that decides every ``period_steps`` env steps and holds in between does its work at
+    the decisions: this times every call of a run of ``calls`` consecutive 1 ms calls (state carried)
+    and reports the median of the decision calls and of all calls (medians over ``repeats`` runs).
+
+    Returns:
+        ``{"decision_us", "all_us", "p99_decision_us"}``.
+    """
+    obs = np.array([0.3, 0.01, 0.01, 0.0, 0.2, 0.0, 0.0], dtype=np.float32)
+    decision, every, p99 = [], [], []
+    for _ in range(repeats):
+        _, state = policy.predict(obs, episode_start=np.array([True]))
+        times = np.empty(calls)
+        for k in range(calls):
+            start = time.perf_counter()
+            _, state = policy.predict(obs, state=state)
+            times[k] = time.perf_counter() - start
+        # call 0 above was the first decision: decisions are calls period - 1, 2 period - 1, ...
+        at = times[period_steps - 1 :: period_steps]
+        decision.append(float(np.median(at)))
+        p99.append(float(np.percentile(at, 99)))
+        every.append(float(np.median(times)))
+    return {
+        "decision_us": statistics.median(decision) * 1e6,
+        "all_us": statistics.median(every) * 1e6,
+        "p99_decision_us": statistics.median(p99) * 1e6,
+    }
+
+
 def closed_loop_real_time_factor(
     policy: Any, num_envs: int = 1, case: int = 1, repeats: int = 3, backend: str = "auto"
 ) -> float:

@@ -30,6 +30,7 @@ from ballbeam_gym.lab import registry
 from ballbeam_gym.lab.benchmark import (
     busy_cores,
     closed_loop_real_time_factor,
+    decision_cost,
     env_step_vs_pendulum,
     layer_probe_in_subprocess,
     pendulum_step_time,
@@ -49,7 +50,7 @@ def _bar(items, desc):
     return tqdm(items, desc=desc, leave=False, file=sys.stderr)
 
 
-SECTIONS = ("env", "controllers", "vector", "layers", "nmpc", "suites", "ray")
+SECTIONS = ("env", "controllers", "policies", "vector", "layers", "nmpc", "suites", "ray")
 
 
 #: The classical controllers whose predict and closed loop are timed (by their registered names).
@@ -101,6 +102,42 @@ def controllers_section(repeats: int) -> None:
         single = closed_loop_real_time_factor(registry.make(name), 1, repeats=max(1, repeats // 2))
         batched = closed_loop_real_time_factor(registry.make(name), 1024, repeats=1)
         print(f"| {name} | {single:.0f} | {batched:.0f} |")
+    print()
+
+
+def policies_section(repeats: int) -> None:
+    """Each learned family's seed 0 and the NMPC: predict per 1 ms call, at decisions and overall."""
+    from ballbeam_gym.lab.resolve import builtin_names
+
+    env_us = env_step_vs_pendulum(backend="auto", repeats=3)["ballbeam_s"] * 1e6
+    print(
+        "## Policies: predict() on one BallBeam-v1 observation, call by call at 1 ms "
+        "[issue 23: <= 50 us median per control step]"
+    )
+    print(
+        f"(one env step here: {env_us:.2f} us; Pendulum-v1 step: {pendulum_step_time() * 1e6:.2f} us)"
+    )
+    print(
+        "| policy | decides every | median at a decision (us) | p99 at a decision (us) "
+        "| median of all calls (us) | multiply-accumulates per decision |"
+    )
+    print("|---|---|---|---|---|---|")
+    names = [n for n in builtin_names() if registry.family_seeds(n)]
+    if importlib.util.find_spec("casadi") is not None:
+        names.append("nmpc")
+    for name in _bar(names, "policies"):
+        seeds = registry.family_seeds(name)
+        policy = registry.make(name, seed=seeds[0]) if seeds else registry.make(name)
+        period = getattr(policy, "hold", None) or round(
+            getattr(policy, "control_period", 0.001) / 0.001
+        )
+        cost = decision_cost(policy, int(period), repeats=repeats)
+        weights = getattr(policy, "weights", None)
+        macs = sum(int(w.size) for w, _ in weights) if weights else "NLP solve"
+        print(
+            f"| {name} | {period} ms | {cost['decision_us']:.1f} | {cost['p99_decision_us']:.1f} "
+            f"| {cost['all_us']:.1f} | {macs} |"
+        )
     print()
 
 
@@ -353,6 +390,7 @@ def main(argv: list[str] | None = None) -> int:
         {
             "env": env_section,
             "controllers": controllers_section,
+            "policies": policies_section,
             "vector": vector_section,
             "layers": layers_section,
             "nmpc": nmpc_section,
