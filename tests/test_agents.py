@@ -442,3 +442,21 @@ def test_shipped_rig_agents_meet_the_rig_bar(name):
 def test_full_training_reproduces_a_policy_that_balances(name, tmp_path):
     stem = train_seed(load_config(name), 0, tmp_path / name)
     assert band_holds(rollout(agents.load(path=stem), case=1))["holds"]
+
+
+def test_the_benchmarks_decision_cost_times_the_decision_calls():
+    import time
+
+    from ballbeam_gym.lab.benchmark import decision_cost
+
+    policy = agents.load("sac-rig@0")
+    network = policy.network
+
+    def slow(x):
+        time.sleep(0.002)  # only decisions run the network
+        return network(x)
+
+    policy.network = slow
+    cost = decision_cost(policy, policy.hold, calls=200, repeats=1)
+    assert cost["decision_us"] >= 2000 and cost["p99_decision_us"] >= 2000
+    assert cost["all_us"] < 2000  # the median call is a hold
