@@ -98,3 +98,29 @@ def test_bad_folders_are_refused_before_anything_is_written(tmp_path):
     done = _run(tmp_path / "a", "--out", tmp_path / "lb3")
     assert done.returncode == 2 and "not the registered version" in done.stderr
     assert not (tmp_path / "lb2").exists() and not (tmp_path / "lb3").exists()
+
+
+def test_the_smoothness_script_compares_each_seed_on_shared_episodes(tmp_path):
+    from ballbeam_gym.lab.suites import get_suite
+
+    noisy = [e.index for e in get_suite("test").episodes if e.rig and e.rig.get("noise")][:2]
+    quiet = next(e.index for e in get_suite("test").episodes if not (e.rig and e.rig.get("noise")))
+    header = "policy,suite,episode,success,voltage_tv_per_s,beam_rate_rms"
+    lines = [header]
+    for i, episode in enumerate([*noisy, quiet]):
+        lines.append(f"ref,test,{episode},True,10,0.05")
+        lines.append(f"fam@0,test,{episode},True,{20 if i == 0 else 10},{0.2 if i == 0 else 0.01}")
+        lines.append(f"fam@1,test,{episode},{i != 0},5,0.5")
+    (tmp_path / "episodes.csv").write_text("\n".join(lines) + "\n")
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "against_best.py"), str(tmp_path), "--learned",
+         "fam", "--against", "ref"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    table = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in done.stdout.splitlines()}
+    # fam@0: TV 40 against 30; noisy episodes both balanced, rates 0.2 and 0.01
+    assert [c.strip() for c in table["fam@0"]] == ["3", "1.33", "2 / 2", "0.1050", "0.2000"]
+    # fam@1: TV 15 / 30; it lost the first noisy episode, the second at 0.5
+    assert [c.strip() for c in table["fam@1"]] == ["3", "0.50", "1 / 2", "0.5000", "0.5000"]
+    assert [c.strip() for c in table["ref"]][:2] == ["3", "1.00"]
