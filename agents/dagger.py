@@ -143,20 +143,27 @@ class Teacher:
     """
 
     def __init__(self, n: int, horizon: int) -> None:
-        from ballbeam_gym.lab import registry
-        from ballbeam_gym.lab.oracle import CONTROL_PERIOD_S, oracle_options
+        from ballbeam_gym.lab.oracle import CONTROL_PERIOD_S
 
         self.period = CONTROL_PERIOD_S
         self.horizon = horizon
         self._nmpc: dict[str, Any] = {}
-        for model in ("nominal", "consistent"):
-            options = {**oracle_options(model), "horizon": horizon}
-            self._nmpc[model] = registry.make("nmpc", dt=CONTROL_PERIOD_S, **options)
-        self.rows = self._nmpc["nominal"].initial_state(n)
         self.models = ["nominal"] * n
         self.plants: list[Any] = [None] * n
         self.solves = 0
         self.cpu_seconds = 0.0
+        #: The NMPC's state per row (every model's NMPC has the same fields).
+        self.rows: np.ndarray = self._controller("nominal").initial_state(n)
+
+    def _controller(self, model: str) -> Any:
+        """The NMPC predicting with ``model`` (built on first use: its NLP is built once)."""
+        if model not in self._nmpc:
+            from ballbeam_gym.lab import registry
+            from ballbeam_gym.lab.oracle import oracle_options
+
+            options = {**oracle_options(model), "horizon": self.horizon}
+            self._nmpc[model] = registry.make("nmpc", dt=self.period, **options)
+        return self._nmpc[model]
 
     @property
     def preview_steps(self) -> int:
@@ -164,20 +171,19 @@ class Teacher:
         return self.horizon + 1
 
     def start(self, i: int, scenario: Any) -> None:
-        """Row ``i`` starts the episode of ``scenario``."""
-        model = scenario.model if scenario.model in ("simplified", "consistent") else "nominal"
-        if model == "simplified":  # the NMPC of the oracle predicts (7) there
-            model = "nominal"
-        self.models[i] = model
+        """Row ``i`` starts the episode of ``scenario`` (the oracle's choice of prediction model)."""
+        from ballbeam_gym.lab.oracle import prediction_model
+
+        self.models[i] = prediction_model(scenario)
         self.plants[i] = scenario.params.with_ball(scenario.ball)
         self.rows[i] = 0.0
 
-    def act(self, true_obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """The teacher's voltages (V) for the rows ``rows`` at a decision."""
-        out = np.zeros(len(rows))
+    def act(self, true_obs: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """The teacher's voltages (V) at a decision for the rows ``live`` (indices)."""
+        out = np.zeros(len(live))
         start = time.process_time()
-        for k, i in enumerate(rows):
-            nmpc = self._nmpc[self.models[i]]
+        for k, i in enumerate(live):
+            nmpc = self._controller(self.models[i])
             nmpc.set_plant(self.plants[i])
             fresh = np.array([self.rows[i, 0] < 0.5])
             u, state = nmpc.predict(
@@ -186,7 +192,7 @@ class Teacher:
             self.rows[i] = state[0]
             out[k] = float(np.asarray(u).reshape(-1)[0])
         self.cpu_seconds += time.process_time() - start
-        self.solves += len(rows)
+        self.solves += len(live)
         return out
 
 

@@ -61,6 +61,7 @@ __all__ = [
     "OracleResults",
     "oracle_episode",
     "oracle_options",
+    "prediction_model",
     "read_oracle",
     "run_floor",
     "run_oracle",
@@ -114,6 +115,15 @@ def _controller(model: str) -> Any:
     return _CONTROLLERS[model]
 
 
+def prediction_model(scenario: Any) -> str:
+    """The model the oracle's NMPC predicts an episode's plant with.
+
+    The NMPC predicts with (7), (8) or the power-consistent model; the fuzzy model (26)/(27)
+    approximates (7), which is the oracle's model for it.
+    """
+    return scenario.model if scenario.model in ("simplified", "consistent") else "nominal"
+
+
 def oracle_episode(e: Episode, success_rule: str = "band") -> dict[str, Any]:
     """Run the oracle on one episode of a suite.
 
@@ -133,10 +143,7 @@ def oracle_episode(e: Episode, success_rule: str = "band") -> dict[str, Any]:
     )
     env.reset(seed=e.seed, options=e.reset_options())
     scenario = env.unwrapped.scenario
-    # The NMPC predicts with (7), (8) or the power-consistent model; the fuzzy model (26)/(27)
-    # approximates (7), which is the oracle's model for it.
-    model = scenario.model if scenario.model in ("simplified", "consistent") else "nominal"
-    nmpc = _controller(model)
+    nmpc = _controller(prediction_model(scenario))
     nmpc.set_plant(scenario.params.with_ball(scenario.ball))
     traj = rollout(nmpc, env=env, seed=e.seed, options=e.reset_options(), mode="sim")
     env.close()
