@@ -74,8 +74,8 @@ __all__ = [
 #: The suites' information tracks: the policy sees only the present (``causal``) or also the
 #: reference's future (``preview``).
 TRACKS = ("causal", "preview")
-#: What a policy's decision starts from: the last measurement or the mean since the last decision.
-MEASUREMENTS = ("last", "mean")
+#: What a policy decides on: the last sample, the mean since the last decision, or both (agents).
+MEASUREMENTS = ("last", "mean", "both")
 LEADERBOARD_COLUMNS = (
     "suite", "suite_version", "track", "rank", "policy", "family", "seeds", "episodes",
     "successes", "success_rate", "success_low", "success_high", "iqm_score", "iqm_low",
@@ -100,7 +100,7 @@ class Entry:
         family: the family's name for a learned entry of several seeds, else ``""``.
         budget_env_s: the design's cost in simulated env-seconds (tuning, training), or None.
         decision_period_ms: how often the policy decides (ms), or None.
-        measurement: ``"last"`` or ``"mean"`` (:data:`MEASUREMENTS`), or None.
+        measurement: ``"last"``, ``"mean"`` or ``"both"`` (:data:`MEASUREMENTS`), or None.
     """
 
     policy: str
