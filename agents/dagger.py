@@ -28,8 +28,9 @@ instead of reinforcement learning:
   :class:`~ballbeam_gym.agents.train.ValidationCallback` scores an RL run); the best is kept.
 
 The seed fixes the network's initialisation, the episodes' draws (reset seeds
-:data:`SEED_BASE` + ``1000 seed + batch``, disjoint from every suite's seeds, tested), the coins
-and the minibatches: a seed's outputs are the same run alone or beside others.
+:data:`SEED_BASE` + ``1000 seed + n_envs batch + row``: at most :data:`MAX_EPISODES` episodes per
+seed, disjoint from every suite's seeds, tested), the coins and the minibatches: a seed's outputs
+are the same run alone or beside others.
 
 **Budget.** ``n_timesteps`` counts the labelled decisions (20 ms each) over all iterations; each
 iteration collects whole batches of ``n_envs`` episodes until it holds its share. The provenance
@@ -58,6 +59,8 @@ __all__ = ["SEED_BASE", "DaggerSettings", "Teacher", "collect", "fit", "train_se
 SEED_BASE = 70_000_000
 #: The most decisions one seed may collect (bounds memory: 4 bytes x inputs per decision).
 MAX_DECISIONS = 5_000_000
+#: The most episodes one seed may collect: its reset seeds stay below the next seed's.
+MAX_EPISODES = 1000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -330,6 +333,13 @@ def fit(
     return loss_sum / len(X)
 
 
+def _too_many(total: int, n: int) -> str:
+    return (
+        f"{total} decisions need more than {MAX_EPISODES} episodes ({n} at a time) for one seed, "
+        f"the most a seed collects (its reset seeds stay below the next seed's); lower n_timesteps"
+    )
+
+
 def train_seed(
     config: dict[str, Any],
     seed: int,
@@ -363,6 +373,9 @@ def train_seed(
     n = integer(n_envs if n_envs is not None else config["n_envs"], "n_envs", low=1, high=1000)
     env_kwargs, rig = environment(config)
     env_kwargs = {k: v for k, v in env_kwargs.items() if k not in ("preview_steps", "observation")}
+    per_episode = round(float(env_kwargs.get("episode_seconds", 20.0)) / spec.agent_dt)
+    if -(-total // per_episode) > MAX_EPISODES:
+        raise ValueError(_too_many(total, n))
     rng = np.random.default_rng([SEED_BASE, seed])
     net = _Network(interface.input_size, settings, seed)
     teacher = Teacher(n, settings.teacher_horizon)
@@ -379,7 +392,9 @@ def train_seed(
         student = None if iteration == 0 else net.policy(spec)
         got = 0
         while got < share and decisions < total:
-            seeds = [SEED_BASE + 1000 * seed + n * batch + j for j in range(n)]
+            if n * (batch + 1) > MAX_EPISODES:  # episodes ended early: more were needed
+                raise ValueError(_too_many(total, n))
+            seeds = [SEED_BASE + MAX_EPISODES * seed + n * batch + j for j in range(n)]
             X, Y, m = collect(interface, teacher, env_kwargs, rig, seeds, beta, rng, student)
             X_all.append(X)
             Y_all.append(Y)

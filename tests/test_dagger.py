@@ -184,3 +184,10 @@ def test_the_training_command_trains_dagger_seeds_on_the_default_executor(tmp_pa
         assert policy.metadata["algo"] == "dagger" and policy.metadata["seed"] == seed
         u, _ = policy.predict(np.zeros((3, 7)), None, episode_start=np.ones(3, dtype=bool))
         assert np.isfinite(u).all()
+
+
+def test_a_budget_beyond_a_seeds_episodes_is_refused_before_any_work(tmp_path):
+    cfg = load_config(_tiny(tmp_path))
+    with pytest.raises(ValueError, match=r"more than 1000 episodes .* lower n_timesteps"):
+        train_seed(cfg, 0, tmp_path / "big", timesteps=1000 * 50 + 1)
+    assert not (tmp_path / "big" / "policy.json").exists()
