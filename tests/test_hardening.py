@@ -346,7 +346,10 @@ def _config(tmp_path, **extra):
     "extra,message",
     [
         ({"normalize": True}, r"unknown keys \['normalize'\]"),
-        ({"algo": "a2c"}, r"algo must be one of \['ppo', 'sac', 'td3', 'tqc', 'dagger'\], got 'a2c'"),
+        (
+            {"algo": "a2c"},
+            r"algo must be one of \['ppo', 'sac', 'td3', 'tqc', 'dagger'\], got 'a2c'",
+        ),
         ({"quality": "great"}, r"quality must be one of \['plain', 'rig'\]"),
         ({"n_envs": True}, r"n_envs must be an integer >= 1, got True"),
         ({"env_kwargs": {"frame_skip": 20}}, "frame_skip is not a setting"),

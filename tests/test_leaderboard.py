@@ -243,7 +243,10 @@ def test_leaderboard_refuses_bad_input(change, message):
         ({"family": None}, "family must be a string"),
         ({"budget_env_s": -1.0}, "budget_env_s must be a finite real number >= 0"),
         ({"decision_period_ms": 0.0}, "decision_period_ms must be a finite real number > 0"),
-        ({"measurement": "median"}, r"unknown measurement 'median'; valid are \['last', 'mean', 'both'\]"),
+        (
+            {"measurement": "median"},
+            r"unknown measurement 'median'; valid are \['last', 'mean', 'both'\]",
+        ),
     ],
 )
 def test_entries_are_checked(kw, message):
