@@ -132,8 +132,9 @@ def test_the_default_times_both_thread_counts_and_runs_one_of_them():
     venv.reset(seed=0)
     kernel = venv._kernel
     most = kernel.choices[-1]
-    used = []
+    used, best = [], []
     for _ in range(2 * _numba._SAMPLES + 3):
+        best.append(kernel._best)  # the choice before the step (the timings go on updating it)
         venv.step(np.full((venv.num_envs, 1), 2.1437))
         used.append(venv.threads)
     if most == 1:  # a one-CPU machine: nothing to choose from
@@ -141,7 +142,8 @@ def test_the_default_times_both_thread_counts_and_runs_one_of_them():
         return
     assert kernel.choices == (1, most)
     assert used[: 2 * _numba._SAMPLES].count(1) == _numba._SAMPLES  # every choice timed
-    assert kernel._best in kernel.choices and set(used[2 * _numba._SAMPLES :]) == {kernel._best}
+    after = slice(2 * _numba._SAMPLES, None)
+    assert set(best[after]) <= set(kernel.choices) and used[after] == best[after]
 
 
 @needs_numba
