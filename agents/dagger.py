@@ -187,7 +187,8 @@ class Teacher:
         start = time.process_time()
         for k, i in enumerate(live):
             nmpc = self._controller(self.models[i])
-            nmpc.set_plant(self.plants[i])
+            if nmpc.plant is not self.plants[i]:  # rows of one batch share an NMPC per model
+                nmpc.set_plant(self.plants[i])
             fresh = np.array([self.rows[i, 0] < 0.5])
             u, state = nmpc.predict(
                 true_obs[i : i + 1], state=self.rows[i : i + 1], episode_start=fresh
@@ -277,7 +278,7 @@ def collect(
     true_obs = np.asarray(infos.get("true_observation", obs), dtype=np.float64)
     for i, scenario in enumerate(base.scenarios):
         teacher.start(i, scenario)
-    width = 7  # the causal track's observation: the student reads no preview
+    width = interface.spec.observation_width  # the causal track: the student reads no preview
     rows = interface.observe(obs[:, :width], interface.initial_state(n))
     hold = interface.hold
     active = np.ones(n, dtype=bool)
@@ -360,7 +361,7 @@ def train_seed(
     """
     import torch
 
-    from .train import environment
+    from .train import environment, provenance
 
     torch.set_num_threads(int(torch_threads))
     settings = DaggerSettings.from_dict(config.get("dagger"))
@@ -414,33 +415,16 @@ def train_seed(
         if decisions >= total:
             break
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    agent_dt = spec.agent_dt
     meta = {
         "algo": "dagger",
-        "command": command,
-        **({"note": note} if note else {}),
-        "config": {k: v for k, v in config.items() if k != "name"},
-        "config_name": config.get("name"),
-        "family": config.get("name"),
-        "seed": seed,
-        "timesteps": decisions,
-        "decision_period_s": agent_dt,
-        "n_envs": n,
-        "budget_env_s": round(decisions * agent_dt + validation.env_seconds, 3),
-        "training_env_s": round(decisions * agent_dt, 3),
-        "validation_env_s": round(validation.env_seconds, 3),
-        "evaluations": len(validation.log),
-        "best_validation_mean_J": validation.best,
-        "validation_episodes": [e.index for e in episodes],
-        "teacher": {"horizon": settings.teacher_horizon, "solves": teacher.solves},
-        "dagger": [dict(h) for h in history],
-        "teacher_cpu_seconds": round(teacher.cpu_seconds, 1),
-        "train_seconds": round(wall, 1),
-        "train_cpu_seconds": round(cpu, 1),
-        "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
-        "cpu_count": os.cpu_count(),
-        "torch_threads": int(torch_threads),
-    }
+        **provenance(
+            config, seed, decisions, spec.agent_dt, n, validation, episodes, command=command,
+            note=note, wall=wall, cpu=cpu, load_before=load_before, torch_threads=torch_threads,
+            teacher={"horizon": settings.teacher_horizon, "solves": teacher.solves},
+            dagger=[dict(h) for h in history],
+            teacher_cpu_seconds=round(teacher.cpu_seconds, 1),
+        ),
+    }  # fmt: skip
     best = AgentPolicy(best_weights, settings.activation, spec, squash="clip", metadata=meta)
     stem = out / "policy"
     best.save(stem)

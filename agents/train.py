@@ -81,6 +81,7 @@ __all__ = [
     "main",
     "make_envs",
     "parse_seeds",
+    "provenance",
     "ship",
     "train",
     "train_seed",
@@ -364,6 +365,53 @@ class ValidationCallback:
         return float(len(self.log) * sum(e.seconds for e in self.episodes))
 
 
+def provenance(
+    config: dict[str, Any],
+    seed: int,
+    decisions: int,
+    agent_dt: float,
+    n_envs: int,
+    validation: ValidationCallback,
+    episodes: list[Any],
+    *,
+    command: str,
+    note: str,
+    wall: float,
+    cpu: float,
+    load_before: float,
+    torch_threads: int,
+    **extra: Any,
+) -> dict[str, Any]:
+    """A trained seed's export metadata: config, budget in env-seconds, validation, timing.
+
+    ``extra`` (e.g. ``eval_freq``, a trainer's own records) goes before the wall-clock fields
+    (:data:`TIMING_FIELDS`).
+    """
+    return {
+        "command": command,
+        **({"note": note} if note else {}),
+        "config": {k: v for k, v in config.items() if k != "name"},
+        "config_name": config.get("name"),
+        "family": config.get("name"),
+        "seed": seed,
+        "timesteps": decisions,
+        "decision_period_s": agent_dt,
+        "n_envs": n_envs,
+        "budget_env_s": round(decisions * agent_dt + validation.env_seconds, 3),
+        "training_env_s": round(decisions * agent_dt, 3),
+        "validation_env_s": round(validation.env_seconds, 3),
+        "evaluations": len(validation.log),
+        "best_validation_mean_J": validation.best,
+        "validation_episodes": [e.index for e in episodes],
+        **extra,
+        "train_seconds": round(wall, 1),
+        "train_cpu_seconds": round(cpu, 1),
+        "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        "cpu_count": os.cpu_count(),
+        "torch_threads": int(torch_threads),
+    }
+
+
 def train_seed(
     config: dict[str, Any],
     seed: int,
@@ -472,32 +520,12 @@ def train_seed(
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     model.save(out / "final_model")
     best = out / "best_model.zip"
-    evaluations = len(validation.log)
     chosen = algo.load(best, device="cpu")
-    agent_dt = interface.spec.agent_dt
-    meta = {
-        "command": command,
-        **({"note": note} if note else {}),
-        "config": {k: v for k, v in config.items() if k != "name"},
-        "config_name": config.get("name"),
-        "family": config.get("name"),
-        "seed": seed,
-        "timesteps": total,
-        "decision_period_s": agent_dt,
-        "n_envs": n,
-        "budget_env_s": round(total * agent_dt + validation.env_seconds, 3),
-        "training_env_s": round(total * agent_dt, 3),
-        "validation_env_s": round(validation.env_seconds, 3),
-        "evaluations": evaluations,
-        "best_validation_mean_J": validation.best,
-        "eval_freq": freq,
-        "validation_episodes": [e.index for e in episodes],
-        "train_seconds": round(wall, 1),
-        "train_cpu_seconds": round(cpu, 1),
-        "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
-        "cpu_count": os.cpu_count(),
-        "torch_threads": int(torch_threads),
-    }
+    meta = provenance(
+        config, seed, total, interface.spec.agent_dt, n, validation, episodes,
+        command=command, note=note, wall=wall, cpu=cpu, load_before=load_before,
+        torch_threads=torch_threads, eval_freq=freq,
+    )  # fmt: skip
     policy = export(chosen, interface.spec, metadata=meta)
     stem = out / "policy"
     policy.save(stem)
