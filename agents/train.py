@@ -19,6 +19,7 @@ A config is one of this project's YAML files ``agents/configs/<name>.yml`` (or a
 | ``action_noise`` | ``null``, ``{type: normal, std}`` or ``{type: ornstein-uhlenbeck, std, theta}`` |
 | ``zero_init_output`` | start the actor's last layer at zero: a residual starts as its base policy |
 | ``dagger`` | with ``algo: dagger``: :class:`~ballbeam_gym.agents.dagger.DaggerSettings` |
+| ``init`` | with ``algo: ppo``: the actor starts as a shipped member (:mod:`~ballbeam_gym.agents.finetune`) |
 
 Training runs :class:`~ballbeam_gym.agents.envs.DecisionVecEnv` over ``SB3VecEnv.make(n_envs,
 rig=..., frame_skip=1, **env_kwargs)``: the agent decides every 20 ms and its output is held over
@@ -95,7 +96,7 @@ MAX_SEEDS = 100
 _KEYS = (
     "algo", "n_timesteps", "n_envs", "eval_freq", "quality", "agent", "objective", "rig",
     "env_kwargs", "policy_kwargs", "algo_kwargs", "action_noise", "zero_init_output",
-    "distribution", "validation_per_category", "dagger",
+    "distribution", "validation_per_category", "dagger", "init",
 )  # fmt: skip
 #: The distributions a config may name (``distribution``): the lab's one training distribution.
 DISTRIBUTIONS = ("common",)
@@ -179,6 +180,18 @@ def load_config(config: str | Path) -> dict[str, Any]:
             raise ValueError(f"{path}: dagger: {err}") from None
     elif "dagger" in data:
         raise ValueError(f"{path}: a dagger block needs algo: dagger, not {data['algo']!r}")
+    if "init" in data:
+        from .finetune import ALGORITHMS as INIT_ALGORITHMS
+        from .finetune import InitSettings
+
+        if data["algo"] not in INIT_ALGORITHMS:
+            raise ValueError(
+                f"{path}: an init block needs algo in {list(INIT_ALGORITHMS)}, not {data['algo']!r}"
+            )
+        try:
+            InitSettings.from_dict(data["init"])
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{path}: init: {err}") from None
     data["name"] = path.stem
     return data
 
@@ -380,12 +393,14 @@ def provenance(
     cpu: float,
     load_before: float,
     torch_threads: int,
+    inherited_env_s: float = 0.0,
     **extra: Any,
 ) -> dict[str, Any]:
     """A trained seed's export metadata: config, budget in env-seconds, validation, timing.
 
-    ``extra`` (e.g. ``eval_freq``, a trainer's own records) goes before the wall-clock fields
-    (:data:`TIMING_FIELDS`).
+    ``inherited_env_s`` is the budget of what the run started from (an ``init`` actor's), added
+    to ``budget_env_s``. ``extra`` (e.g. ``eval_freq``, a trainer's own records) goes before the
+    wall-clock fields (:data:`TIMING_FIELDS`).
     """
     return {
         "command": command,
@@ -397,7 +412,7 @@ def provenance(
         "timesteps": decisions,
         "decision_period_s": agent_dt,
         "n_envs": n_envs,
-        "budget_env_s": round(decisions * agent_dt + validation.env_seconds, 3),
+        "budget_env_s": round(decisions * agent_dt + validation.env_seconds + inherited_env_s, 3),
         "training_env_s": round(decisions * agent_dt, 3),
         "validation_env_s": round(validation.env_seconds, 3),
         "evaluations": len(validation.log),
@@ -487,17 +502,28 @@ def train_seed(
     kwargs = dict(config.get("algo_kwargs") or {})
     if config.get("action_noise") is not None:
         kwargs["action_noise"] = _action_noise(config)
+    init, start_policy, critic_decisions = None, None, 0
+    network = config.get("policy_kwargs")
+    if config.get("init") is not None:
+        from . import finetune
+
+        init = finetune.InitSettings.from_dict(config["init"])
+        start_policy = finetune.initial_policy(init, seed, interface.spec)
+        network = finetune.policy_kwargs(start_policy, network)
+        critic_decisions = min(init.critic_decisions, total)
     model = algo(
         "MlpPolicy",
         train_env,
         seed=seed,
         device="cpu",
         verbose=verbose,
-        policy_kwargs=config.get("policy_kwargs"),
+        policy_kwargs=network,
         **kwargs,
     )
     if config.get("zero_init_output"):
         _zero_output(model)
+    if start_policy is not None:
+        finetune.load_actor(model, start_policy)
     plain = {
         "features": AgentSpec(observation="last", previous_output=False).input_names,
         "features-v1": AgentSpec(
@@ -514,17 +540,40 @@ def train_seed(
             }
     load_before = os.getloadavg()[0]
     start, cpu_start = time.perf_counter(), time.process_time()
-    model.learn(total_timesteps=total, callback=validation.callback, progress_bar=progress_bar)
+    if start_policy is not None:
+        # The student as it starts is a candidate: no fine-tuned actor is kept unless it is better.
+        validation.evaluate(model, 0)
+    if critic_decisions:
+        finetune.freeze_actor(model, True)
+        model.learn(total_timesteps=critic_decisions, progress_bar=progress_bar)
+        finetune.freeze_actor(model, False)
+        validation.last = model.num_timesteps  # the actor has not moved: nothing to evaluate
+    if total > model.num_timesteps:
+        model.learn(
+            total_timesteps=total - model.num_timesteps, callback=validation.callback,
+            progress_bar=progress_bar, reset_num_timesteps=model.num_timesteps == 0,
+        )  # fmt: skip
     if validation.last < total:  # the final model is always evaluated, the best always known
         validation.evaluate(model, model.num_timesteps)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     model.save(out / "final_model")
     best = out / "best_model.zip"
     chosen = algo.load(best, device="cpu")
+    extra: dict[str, Any] = {}
+    if start_policy is not None and init is not None:
+        first = validation.log[0]["mean_J"]
+        extra = {
+            "init": {
+                "family": init.family, "seed": seed, "critic_decisions": critic_decisions,
+                "budget_env_s": float(start_policy.metadata.get("budget_env_s", 0.0)),
+                "validation_mean_J": first, "kept": validation.best < first,
+            },
+        }  # fmt: skip
     meta = provenance(
         config, seed, total, interface.spec.agent_dt, n, validation, episodes,
         command=command, note=note, wall=wall, cpu=cpu, load_before=load_before,
         torch_threads=torch_threads, eval_freq=freq,
+        inherited_env_s=extra["init"]["budget_env_s"] if extra else 0.0, **extra,
     )  # fmt: skip
     policy = export(chosen, interface.spec, metadata=meta)
     stem = out / "policy"
@@ -668,6 +717,27 @@ def ship(
     return lines
 
 
+def _check_init_seeds(config: dict[str, Any], seeds: Sequence[int]) -> None:
+    """Refuse, before any work, seeds that the config's ``init`` family does not hold."""
+    if config.get("init") is None:
+        return
+    from . import families
+    from .finetune import InitSettings
+
+    family = InitSettings.from_dict(config["init"]).family
+    if family not in families.available():
+        raise ValueError(
+            f"init family {family!r} is not shipped; shipped families are {families.available()}"
+        )
+    held = families.seeds(family)
+    missing = [s for s in seeds if s not in held]
+    if missing:
+        raise ValueError(
+            f"init family {family!r} has no seed {missing}: seed s starts from {family}@s, and "
+            f"its seeds are {list(held)}"
+        )
+
+
 def _check_ship_target(family: str, folder: Path = SHIPPED_DIR) -> str | None:
     """Why ``--ship FAMILY`` cannot write (None when it can)."""
     import re
@@ -731,6 +801,7 @@ def _main(argv: list[str] | None = None) -> int:
     try:
         cfg = load_config(args.config)
         seeds = parse_seeds(args.seeds)
+        _check_init_seeds(cfg, seeds)
     except ValueError as err:
         parser.error(str(err))
     if args.ship:
