@@ -21,7 +21,7 @@ import numpy as np
 
 from ballbeam_gym.lab.metrics import BAND_M, metrics
 from ballbeam_gym.lab.runner import EpisodeResult, evaluate, run_episodes
-from ballbeam_gym.lab.stats import success_interval
+from ballbeam_gym.lab.stats import mcnemar, success_interval
 from ballbeam_gym.lab.suites import Suite, get_suite
 
 __all__ = [
@@ -283,7 +283,8 @@ class RigStudy:
         Args:
             learned: labels of the learned policies.
             classical: labels of the classical controllers; the best of them on the holdout
-                suite (most successes) sets the success target.
+                suite (most successes) is the reference of a paired McNemar test on the same
+                episodes (not an overlap of intervals).
 
         Returns:
             A Markdown list, one item per learned policy.
@@ -296,15 +297,15 @@ class RigStudy:
         for label in learned:
             parts = []
             if best is not None:
-                ok, n = _successes(self.results[(label, "holdout")])
-                low, high = success_interval(ok, n)
-                b_ok, b_n = _successes(self.results[(best, "holdout")])
-                b_low, b_high = success_interval(b_ok, b_n)
-                met = "meets" if high >= b_low else "misses"
+                mine = [bool(r.metrics["success"]) for r in self.results[(label, "holdout")]]
+                theirs = [bool(r.metrics["success"]) for r in self.results[(best, "holdout")]]
+                test = mcnemar(mine, theirs)
+                below = test["p"] < 0.05 and test["b_only"] > test["a_only"]
                 parts.append(
-                    f"holdout success {ok}/{n} [{low:.3f}, {high:.3f}] against {best}'s "
-                    f"{b_ok}/{b_n} [{b_low:.3f}, {b_high:.3f}]: {met} the target (intervals "
-                    "overlap or better)"
+                    f"holdout success {sum(mine)}/{len(mine)} against {best}'s "
+                    f"{sum(theirs)}/{len(theirs)} (paired: {test['a_only']} episodes only it "
+                    f"balanced, {test['b_only']} only {best}, McNemar p = {test['p']:.3g}): "
+                    + ("significantly below" if below else "not significantly below")
                 )
             for setting, title in (("rig", "default rig"), ("noise", "rig with noise")):
                 rows = [

@@ -1,7 +1,8 @@
 """The full reproduction report: the paper's statements, their evidence, sensitivity and ablations.
 
     ballbeam-report                      # about 10 minutes on 2 cores -> results/report/
-    ballbeam-report --out docs/report --sweep-episodes 1000
+    ballbeam-report --out docs/report --sweep-episodes 1000 \
+        --leaderboard results/v2-leaderboard results/v2-stress-lb results/v2-tracking
 
 Runs, for the report in ``--out``/report.md:
 
@@ -16,8 +17,10 @@ Runs, for the report in ``--out``/report.md:
 * the robustness sweep (``--sweep-episodes`` Monte-Carlo episodes) of the classical controllers
   and the shipped agents, with Wilson intervals per band of impulse;
 * the learned policies on the rig (:func:`ballbeam_gym.lab.rig_study.rig_study`): the smoothness bars on the
-  paper's cases under the rig model, noise off and on and on the consistent plant, and the holdout
-  suite by episode group.
+  paper's cases under the rig model, noise off and on and on the consistent plant;
+* with ``--leaderboard FOLDER ...`` (comparisons or leaderboards of protocol v2's suites, run
+  before): classical against learned control, per suite, from their paired tests
+  (:mod:`ballbeam_gym.lab.verdicts`; nothing is simulated for it).
 
 Every table is also written as CSV; run.json has the command and the timings.
 """
@@ -58,6 +61,7 @@ from ballbeam_gym.lab.studies import (
     sensitivity_axes,
 )
 from ballbeam_gym.lab.suites import get_suite
+from ballbeam_gym.lab.verdicts import render_verdicts
 
 ADAPTATIONS = ("paper", "sigma", "dead_zone", "projection")
 
@@ -80,9 +84,19 @@ def main(argv: list[str] | None = None) -> int:
         help="the NMPC's own sweep (about 5 s of CPU per episode), with the classical controllers on the same episodes",
     )
     parser.add_argument("--seed", type=int, default=0, help="the sweep's seed")
+    parser.add_argument(
+        "--leaderboard", nargs="+", default=[], metavar="FOLDER",
+        help="folders of ballbeam-compare or ballbeam-leaderboard runs (protocol v2's test, "
+        "stress, tracking): the report's verdict, classical against learned control, from their "
+        "paired tests",
+    )  # fmt: skip
     add_executor_arguments(parser)
     add_output_arguments(parser, "report")
     args = parser.parse_args(argv)
+    try:  # read before any work: a bad folder is refused now, not after the sweeps
+        verdict_text = render_verdicts(args.leaderboard, level=3) if args.leaderboard else ""
+    except (OSError, ValueError) as err:
+        parser.error(str(err))
     folder = results_folder(
         parser,
         args,
@@ -269,26 +283,33 @@ def main(argv: list[str] | None = None) -> int:
 
     say("learned policies on the rig")
     rig_specs = [s for s in expand_families(list(RIG_POLICIES)) if s in specs]
-    study = rig_study(rig_specs, executor=executor, level=3)
+    study = rig_study(rig_specs, executor=executor, level=3, holdout=False)
     classical = [s for s in rig_specs if "@" not in s]
     rig_text = (
         "The classical controllers, the first agents (trained on the plain 1 ms model) and the "
-        "rig agents (`ballbeam-train --config sac-rig`: trained under the rig model with noise and "
-        "0-3 ms of delay, the ball, the motor constants (+-15 %) and, in 30 % of the episodes, "
-        "the power-consistent plant randomised, and a price on the voltage's rate) on the paper's "
-        "cases under the rig model, with the noise off and on and on the consistent plant, and on "
-        "the holdout suite (`ballbeam-report` writes these tables with a "
-        "scorecard). The targets: holdout success whose interval overlaps or exceeds the best "
-        "classical controller's; under the default rig the voltage's total variation at most "
+        "rig agents on the paper's cases under the rig model, with the noise off and on and on the "
+        "consistent plant. The bars: under the default rig the voltage's total variation at most "
         "38 V/s (SMC's in case 1); with the noise on the integral of u^2 at most 1.5 times "
         "TSFADSC's and the beam's rate after settling at most 0.1 rad/s RMS; in the band from "
-        "8 s on (18 s in case 4) and never on a stop.\n\n"
+        "8 s on (18 s in case 4) and never on a stop. Each bar is a policy's own; how the "
+        "policies rank against each other is the next section's, from paired tests on protocol "
+        "v2's suites.\n\n"
         + study.verdicts([s for s in rig_specs if s not in classical], classical)
         + "\n\n"
         + study.smoothness_md
-        + "\n"
-        + study.holdout_md
     )
+    if verdict_text:
+        learned_text = (
+            "Per suite of protocol v2 ([the leaderboard](leaderboard.md) has every row): the best "
+            "classical controller and the best learned policy (the lowest rank of each side; ranks "
+            "allow ties) and their paired tests on the same episodes — Wilcoxon on the cost J over "
+            "all episodes, McNemar on success, Holm within the pair.\n\n" + verdict_text
+        )
+    else:
+        learned_text = (
+            "Not run here: give `--leaderboard` the folders of `ballbeam-compare` or "
+            "`ballbeam-leaderboard` runs on protocol v2's suites."
+        )
 
     header = (
         f"Generated by `{command}`: model (7) at 1 ms, 12 V supply, stops at +-0.095 rad, every "
@@ -304,6 +325,7 @@ def main(argv: list[str] | None = None) -> int:
         ("TSFADSC's adaptive laws", adaptation_text),
         ("Robustness sweep", sweep_text),
         ("Learned policies on the rig", rig_text),
+        ("Classical against learned control (protocol v2)", learned_text),
     ]
     with folder as out:
         write_csv(table, out / "metrics.csv", CSV_COLUMNS)
