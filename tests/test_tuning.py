@@ -133,3 +133,24 @@ def test_ray_runs_a_sweep_and_a_compare_that_equal_the_process_pools_byte_for_by
     assert main([*common, "--out", str(tmp_path / "ray"), "--executor", "ray"]) == 0
     for name in ("scorecard.csv", "pairs.csv", "episodes.csv", "metrics.csv"):
         assert (tmp_path / "pool" / name).read_bytes() == (tmp_path / "ray" / name).read_bytes()
+
+
+def test_ray_trains_a_family_whose_seeds_equal_each_seed_trained_alone(tmp_path, ray_executor):
+    # issue 22: ballbeam-train --seeds 0-1 --executor ray trains the seeds as Ray tasks
+    import json
+
+    from ballbeam_gym.agents.train import TIMING_FIELDS, load_config, train, train_seed
+
+    cfg = load_config("ppo")
+    cfg.update(n_envs=2, eval_freq=128)
+    cfg["algo_kwargs"] = {**cfg["algo_kwargs"], "n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    short = {"timesteps": 256, "validation_seconds": 0.5}
+    stems = train(cfg, [0, 1], tmp_path / "ray", executor=ray_executor, **short)
+    alone = train_seed(cfg, 1, tmp_path / "alone", **short)
+    assert stems[1].with_suffix(".npz").read_bytes() == alone.with_suffix(".npz").read_bytes()
+    meta = [json.loads(p.with_suffix(".json").read_text()) for p in (stems[1], alone)]
+    for m in meta:
+        for key in TIMING_FIELDS:
+            m.pop(key, None)
+    assert meta[0] == meta[1] and meta[0]["seed"] == 1
+    assert stems[0].with_suffix(".npz").read_bytes() != alone.with_suffix(".npz").read_bytes()
