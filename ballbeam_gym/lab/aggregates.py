@@ -60,6 +60,7 @@ __all__ = [
     "performance_profiles",
     "probability_of_improvement",
     "score_matrix",
+    "scored_logs",
 ]
 
 #: Bootstrap replications (rliable's default for performance profiles; its 50 000 for intervals
@@ -411,6 +412,55 @@ def learning_curves(
             )
         low, high = interval[family]
         out[family] = Curve(np.array(points[0]), point[family], low, high, len(runs))
+    return out
+
+
+def scored_logs(
+    runs: list[list[Mapping[str, Any]]],
+    episodes: list[list[int]],
+    J_floor: ArrayLike,
+    J_oracle: ArrayLike,
+) -> list[list[dict[str, Any]]]:
+    """The seeds' validation logs with each evaluation's normalised scores added as ``"score"``.
+
+    Args:
+        runs: per seed, the trainer's ``validation.json`` records (``"J"``: the cost per episode,
+            m, in the order of the episodes' suite indices).
+        episodes: per seed, the suite indices of those episodes (the export's
+            ``validation_episodes``, in any order: the trainer runs them sorted).
+        J_floor: the floor's cost per episode of the whole suite, by suite index (m).
+        J_oracle: the oracle's (m).
+
+    Returns:
+        Copies of the records with ``"score"`` (:func:`~ballbeam_gym.lab.cost.normalised_scores`)
+        beside ``"J"``; :func:`learning_curves` with ``key="score"`` draws them.
+
+    Raises:
+        ValueError: for a seed whose records and episodes do not match, or an index outside the
+            suite.
+    """
+    from .cost import normalised_scores
+
+    floor, oracle = np.asarray(J_floor, dtype=np.float64), np.asarray(J_oracle, dtype=np.float64)
+    if len(runs) != len(episodes):
+        raise ValueError(f"{len(runs)} seeds' logs but {len(episodes)} lists of episodes")
+    out = []
+    for seed, (run, indices) in enumerate(zip(runs, episodes, strict=True)):
+        order = sorted(int(i) for i in indices)
+        if any(not 0 <= i < floor.size for i in order):
+            raise ValueError(
+                f"seed {seed}: episode indices {order} outside the suite's {floor.size} episodes"
+            )
+        records = []
+        for record in run:
+            J = record["J"]
+            if len(J) != len(order):
+                raise ValueError(
+                    f"seed {seed}: a record holds {len(J)} costs for {len(order)} episodes"
+                )
+            score = normalised_scores(J, floor[order], oracle[order])
+            records.append({**record, "score": [float(v) for v in score]})
+        out.append(records)
     return out
 
 
