@@ -91,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         learning_curve_figure(
             curves, args.out, ylabel="IQM of the normalised score", scale=1.0, log=False,
             title="validation: IQM of the normalised score over seeds (1: the oracle)",
+            ylim=(max(-1.0, min(float(c.low.min()) for c in curves.values()) - 0.05), 1.05),
         )  # fmt: skip
     else:
         learning_curve_figure(curves, args.out, title="validation: IQM of the cost J over seeds")

@@ -205,3 +205,52 @@ def test_the_learning_curve_script_reads_a_training_folder(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "## fam (2 seeds)" in done.stdout and (tmp_path / "lc.png").stat().st_size > 1000
     assert done.stdout.count("\n| ") == 3 + 1  # the header row and one row per evaluation
+
+
+def test_scored_logs_put_each_cost_between_its_episodes_floor_and_oracle():
+    from ballbeam_gym.lab.aggregates import scored_logs
+
+    floor = np.array([0.010, 0.020, 0.030, 0.040])
+    oracle = np.array([0.002, 0.004, 0.006, 0.008])
+    # the trainer runs the episodes sorted by index: J is for episodes 1 and 3, in that order
+    runs = [[{"training_env_s": 10.0, "J": [0.004, 0.040]}]]
+    (scored,) = scored_logs(runs, [[3, 1]], floor, oracle)
+    assert scored[0]["score"] == pytest.approx([(0.020 - 0.004) / 0.016, 0.0])
+    assert scored[0]["J"] == [0.004, 0.040] and "score" not in runs[0][0]
+    with pytest.raises(ValueError, match=r"holds 2 costs for 3 episodes"):
+        scored_logs(runs, [[0, 1, 2]], floor, oracle)
+    with pytest.raises(ValueError, match=r"outside the suite's 4 episodes"):
+        scored_logs(runs, [[1, 9]], floor, oracle)
+
+
+def test_the_learning_curve_script_scores_against_the_stored_validation_oracle(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ballbeam_gym.lab.oracle import stored_costs
+    from ballbeam_gym.lab.suites import get_suite
+
+    root = Path(__file__).resolve().parents[1]
+    floor, oracle = stored_costs(get_suite("validation"))
+    indices = [0, 10, 3]
+    for seed in range(2):
+        folder = tmp_path / "run" / str(seed)
+        folder.mkdir(parents=True)
+        log = [{"training_env_s": 100.0 * (k + 1), "J": [float(floor[i]) for i in sorted(indices)]}
+               for k in range(2)]  # fmt: skip
+        log[1]["J"] = [float(oracle[i]) for i in sorted(indices)]  # the second: as the oracle
+        (folder / "validation.json").write_text(json.dumps(log))
+        meta = {"validation_episodes": indices, "evaluations": 2, "validation_env_s": 120.0}
+        (folder / "policy.json").write_text(json.dumps(meta))
+    command = [sys.executable, "scripts/learning_curves.py", f"fam={tmp_path / 'run'}", "--score",
+               "--out", str(tmp_path / "lc.png")]  # fmt: skip
+    done = subprocess.run(command, cwd=root, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "| 100 | 0.000 | [0.000, 0.000] |" in done.stdout
+    assert "| 200 | 1.000 | [1.000, 1.000] |" in done.stdout
+    meta["validation_env_s"] = 3.0  # shortened validation episodes: the oracle does not apply
+    (tmp_path / "run" / "1" / "policy.json").write_text(json.dumps(meta))
+    done = subprocess.run(command, cwd=root, capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0 and "were shortened" in done.stderr

@@ -467,6 +467,7 @@ def scored_logs(
 def learning_curve_figure(
     curves: Mapping[str, Curve], path: str | Path, ylabel: str = "IQM of the cost J (mm)",
     scale: float = 1e3, title: str = "", log: bool = True,
+    ylim: tuple[float, float] | None = None,
 ) -> Path:  # fmt: skip
     """Draw learning curves with their bands into a PNG (rliable's ``plot_sample_efficiency_curve``).
 
@@ -477,6 +478,7 @@ def learning_curve_figure(
         scale: applied to the values (1e3: J in mm).
         title: the figure's title.
         log: a logarithmic y axis (J spans orders of magnitude early in training).
+        ylim: the y axis' limits (after ``scale``); None: matplotlib's.
 
     Returns:
         The path.
@@ -491,18 +493,22 @@ def learning_curve_figure(
 
     fig, ax = plt.subplots(figsize=(7, 4))
     try:
-        for name, c in curves.items():
+        for k, (name, c) in enumerate(curves.items()):
+            label = f"{name} ({c.seeds} seeds)"
             plot_utils.plot_sample_efficiency_curve(
                 c.env_s / 1e3,
-                {f"{name} ({c.seeds} seeds)": c.value * scale},
-                {f"{name} ({c.seeds} seeds)": np.stack([c.low, c.high]) * scale},
-                algorithms=[f"{name} ({c.seeds} seeds)"],
+                {label: c.value * scale},
+                {label: np.stack([c.low, c.high]) * scale},
+                algorithms=[label],
+                colors={label: f"C{k % 10}"},
                 xlabel="training (simulated env-ks)",
                 ylabel=ylabel,
                 ax=ax,
             )
         if log:
             ax.set_yscale("log")
+        if ylim is not None:
+            ax.set_ylim(*ylim)
         ax.legend(fontsize="small", frameon=False)
         if title:
             ax.set_title(title)
