@@ -340,6 +340,7 @@ QUICK_CONFIGS = ("ppo", "td3")
         n if n in QUICK_CONFIGS else pytest.param(n, marks=pytest.mark.slow)
         for n in sorted(p.stem for p in CONFIG_DIR.glob("*.yml"))
         if load_config(n)["algo"] != "dagger"  # no SB3 model: tests/test_dagger.py
+        and "init" not in load_config(n)  # starts from a shipped actor: tests/test_finetune.py
     ],
 )
 def test_short_training_run_of_each_config_exports_what_the_model_does(name, tmp_path):
