@@ -20,10 +20,10 @@ the exported PPO actor at decision 0 *is* the student (tested). The actor's hidd
 activation come from the student; the config's ``policy_kwargs.net_arch`` gives the critic's.
 Its ``agent`` block must describe the student's interface exactly (checked).
 
-The training runs scores the student at decision 0 on the validation episodes, so if no PPO
-iterate beats it, the export is the student unchanged (and its provenance says so). The budget
-(``budget_env_s``) adds the student's own budget to this run's: the design cost counts every
-env-second that chose it.
+The training run scores the student at decision 0 on the validation episodes, so if no PPO
+iterate beats it, the export is the student unchanged (its provenance's ``init.improved`` is
+false). The budget (``budget_env_s``) adds the student's own budget to this run's: the design cost
+counts every env-second that chose it.
 """
 
 from __future__ import annotations

@@ -566,7 +566,7 @@ def train_seed(
             "init": {
                 "family": init.family, "seed": seed, "critic_decisions": critic_decisions,
                 "budget_env_s": float(start_policy.metadata.get("budget_env_s", 0.0)),
-                "validation_mean_J": first, "kept": validation.best < first,
+                "validation_mean_J": first, "improved": validation.best < first,
             },
         }  # fmt: skip
     meta = provenance(

@@ -118,11 +118,11 @@ def test_the_training_command_fine_tunes_seeds_on_the_default_executor(tmp_path)
         init = meta["init"]
         assert init["family"] == "dagger" and init["seed"] == seed
         assert init["validation_mean_J"] == log[0]["mean_J"]
-        assert init["kept"] == (meta["best_validation_mean_J"] < log[0]["mean_J"])
+        assert init["improved"] == (meta["best_validation_mean_J"] < log[0]["mean_J"])
         inherited = student.metadata["budget_env_s"]
         assert init["budget_env_s"] == inherited
         assert meta["budget_env_s"] == pytest.approx(384 * 0.02 + 3 * 30 * 0.5 + inherited)
-        if not init["kept"]:
+        if not init["improved"]:
             for (w, b), (ws, bs) in zip(policy.weights, student.weights, strict=True):
                 assert_array_equal(w, ws)
                 assert_array_equal(b, bs)
