@@ -31,6 +31,13 @@ from .threads import kernel_threads
 __all__ = ["PARALLEL_MIN_ROWS", "Kernels", "StepKernel", "integrate_scalar", "kernels"]
 
 
+#: Functions inlined by Numba into their callers (the rest LLVM inlines or not, as it judges). LLVM
+#: leaves a function as large as an RK4 step out of line, and the call per row (some 30 arguments,
+#: the state returned through memory, the error flag checked) then cost the vector env's step about
+#: a fifth of its time (docs/performance.md). Inlining moves no floating-point operation.
+_INLINED = (integrator.rk4_step, integrator.integrate)
+
+
 def _register() -> None:
     scalar_impls: dict[str, Any] = {
         "sin": lambda x: lambda x: math.sin(x),
@@ -58,22 +65,23 @@ def _register() -> None:
             if func.__module__ != module.__name__:
                 continue
             if next(iter(inspect.signature(func).parameters), None) == "model":
-                _register_preferring_literals(func)
+                _register_preferring_literals(func, "always" if func in _INLINED else "never")
             else:
                 register_jitable(func)
 
 
-def _register_preferring_literals(func: Any) -> None:
+def _register_preferring_literals(func: Any, inline: str = "never") -> None:
     """Register ``func`` as jit-able, typed with literal arguments where the caller has them.
 
     The integrator's functions take the model code first; called with a constant code they are
-    compiled for that model alone (see :func:`_kernel_source`).
+    compiled for that model alone (see :func:`_kernel_source`). ``inline`` is Numba's: ``"always"``
+    puts the function's code into its callers', ``"never"`` compiles it as a function of its own.
     """
 
     def typer(*args: Any, **kwargs: Any) -> Any:
         return func
 
-    overload(func, prefer_literal=True, strict=False)(typer)
+    overload(func, prefer_literal=True, strict=False, inline=inline)(typer)
 
 
 _register()

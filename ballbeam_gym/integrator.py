@@ -245,6 +245,34 @@ def apply_stops(x3: Any, x4: Any, x3_stop: float) -> tuple[Any, Any]:
     return xp.clip(x3, -x3_stop, x3_stop), x4
 
 
+def _uncertainty_terms(
+    uncertainty: Uncertainty | None,
+    t: Any,
+    x: tuple[Any, Any, Any, Any],
+    u: Any,
+    df: tuple[Any, Any, Any, Any],
+) -> tuple[Any, Any, Any, Any]:
+    """``uncertainty(t, x, u)``, or ``df`` unchanged without one.
+
+    :func:`integrate` calls it only with an uncertainty; the ``None`` case lets Numba type that call
+    when it inlines :func:`integrate` into the vector env's kernel with ``uncertainty=None`` (inlined
+    code is typed without pruning the branch; this function, compiled on its own, is pruned).
+
+    Args:
+        uncertainty: ``uncertainty(t, x, u) -> (df1, df2, df3, df4)``, or ``None``.
+        t: time (s).
+        x: the state ``(x1, x2, x3, x4)``.
+        u: motor voltage (V).
+        df: the terms to keep without an uncertainty.
+
+    Returns:
+        ``(Delta f_1, ..., Delta f_4)`` of (27).
+    """
+    if uncertainty is None:
+        return df
+    return uncertainty(t, x, u)
+
+
 def integrate(
     model: int,
     x1: Any,
@@ -292,7 +320,7 @@ def integrate(
         tk = tick + k
         tau_B = xp.where((tk >= start) & (tk < end), force, 0.0)
         if uncertainty is not None:
-            df = uncertainty(tk * h, (x1, x2, x3, x4), u)
+            df = _uncertainty_terms(uncertainty, tk * h, (x1, x2, x3, x4), u, df)
         x1, x2, x3, x4 = rk4_step(model, x1, x2, x3, x4, u, tau_B, df, c, omega, h, x3_stop)
         x3, x4 = apply_stops(x3, x4, x3_stop)
         stop_ticks = stop_ticks + (abs(x3) >= x3_stop)
