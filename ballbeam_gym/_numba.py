@@ -99,7 +99,7 @@ def _row_coefficients(c: np.ndarray, i: int) -> Coefficients:  # pragma: no cove
     )  # fmt: skip
 
 
-def _kernel_source(code: int | None) -> tuple[Any, Any]:
+def _kernel_source(code: int | None, ticks: int | None = None) -> tuple[Any, Any]:
     """The vector env's kernels (Python functions for Numba), for model ``code`` or for any model.
 
     With a ``code``, every row is integrated by :func:`~ballbeam_gym.integrator.integrate` called
@@ -109,6 +109,11 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
     and returns False, having changed nothing, when one has not (its integration alone leaves that
     check to its caller). With ``None``, each row's model is read at run time. Both compute the same
     operations in the same order, so the results are identical; only the speed differs.
+
+    With ``ticks`` (the env's ``frame_skip``), the step integrates that many internal steps whatever
+    its ``n_ticks`` argument says (the caller passes the same number): with 1, LLVM drops
+    :func:`~ballbeam_gym.integrator.integrate`'s loop over the ticks. The integration alone always
+    reads ``n_ticks``.
     """
     if code is None:
 
@@ -154,6 +159,20 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
                 code, x1, x2, x3, x4, u, tick, n_ticks, disturbance, c, omega, h, x3_stop, None
             )  # fmt: skip
 
+    if ticks is None:
+
+        @register_jitable(inline="always")
+        def period(n_ticks: int) -> int:  # pragma: no cover - compiled
+            """The internal steps of the period: the argument."""
+            return n_ticks
+
+    else:
+
+        @register_jitable(inline="always")
+        def period(n_ticks: int) -> int:  # pragma: no cover - compiled
+            """The internal steps of the period: the constant the kernel is compiled for."""
+            return ticks
+
     def step_rows(
         threads: int,
         model: np.ndarray,
@@ -186,42 +205,49 @@ def _kernel_source(code: int | None) -> tuple[Any, Any]:
             for i in range(x.shape[1]):
                 if model[i] != code:
                     return False  # nothing changed: the caller runs the kernels for any model
+        # Each row reads its inputs first and writes its outputs last: a store to one array
+        # would otherwise make LLVM read the others again (it cannot tell that they do not
+        # overlap). The bounds are read once for all rows.
+        lo = (low[0], low[1], low[2], low[3])
+        hi = (high[0], high[1], high[2], high[3])
         previous = numba.get_num_threads()
         numba.set_num_threads(threads)
         for i in numba.prange(x.shape[1]):  # a plain range where compiled without parallel=True
             ui = min(max(u[i], -u_max), u_max)
-            applied[i] = ui
+            x1_0, x2_0, x3_0, x4_0 = x[0, i], x[1, i], x[2, i], x[3, i]
+            tick_0, y_d = tick[i], target[i]
+            disturbance = (start[i], end[i], force[i])
             x1, x2, x3, x4, stop_ticks = integrate_row(
-                model[i], x[0, i], x[1, i], x[2, i], x[3, i], ui, tick[i], n_ticks,
-                (start[i], end[i], force[i]), _row_coefficients(c, i), omega, h, x3_stop,
+                model[i], x1_0, x2_0, x3_0, x4_0, ui, tick_0, period(n_ticks), disturbance,
+                _row_coefficients(c, i), omega, h, x3_stop,
             )  # fmt: skip
-            tick[i] += n_ticks
-            t[i] = tick[i] * h
+            tick_1 = tick_0 + period(n_ticks)
             if math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3) and math.isfinite(x4):
-                x[0, i] = x1
-                x[1, i] = x2
-                x[2, i] = x3
-                x[3, i] = x4
                 r, terminated, truncated, on_stop = transition.step_outcome(
-                    x1, stop_ticks / n_ticks, target[i], ui, tick[i], horizon_ticks, l, u_max, w
+                    x1, stop_ticks / period(n_ticks), y_d, ui, tick_1, horizon_ticks, l, u_max, w
                 )
-                flags[3, i] = False
-                reason[i] = 1 if terminated else 0
-            else:
-                x1, x2, x3, x4 = x[0, i], x[1, i], x[2, i], x[3, i]
+                non_finite, code_i = False, 1 if terminated else 0
+            else:  # the row keeps its last finite state and terminates
+                x1, x2, x3, x4 = x1_0, x2_0, x3_0, x4_0
                 r, terminated, truncated, on_stop = -w[5], True, False, stop_ticks > 0
-                flags[3, i] = True
-                reason[i] = 2
+                non_finite, code_i = True, 2
+            clipped = not (
+                lo[0] <= x1 <= hi[0] and lo[1] <= x2 <= hi[1] and lo[2] <= x3 <= hi[2]
+                and lo[3] <= x4 <= hi[3]
+            )  # fmt: skip
+            o = transition.observation(x1, x2, x3, x4, y_d, lo, hi)
+            applied[i] = ui
+            x[0, i], x[1, i], x[2, i], x[3, i] = x1, x2, x3, x4
+            tick[i] = tick_1
+            t[i] = tick_1 * h
             rewards[i] = r
             flags[0, i] = terminated
             flags[1, i] = truncated
             flags[2, i] = on_stop
+            flags[3, i] = non_finite
+            flags[4, i] = clipped
             flags[5, i] = terminated or truncated
-            flags[4, i] = not (
-                low[0] <= x1 <= high[0] and low[1] <= x2 <= high[1] and low[2] <= x3 <= high[2]
-                and low[3] <= x4 <= high[3]
-            )  # fmt: skip
-            o = transition.observation(x1, x2, x3, x4, target[i], low, high)
+            reason[i] = code_i
             for k in range(5):
                 obs[i, k] = o[k]
         numba.set_num_threads(previous)
@@ -285,14 +311,16 @@ class Kernels(NamedTuple):
 
 
 @functools.cache
-def kernels(code: int | None) -> Kernels:
+def kernels(code: int | None, ticks: int | None = None) -> Kernels:
     """The compiled kernels for rows that all have model ``code``, or (``None``) any models.
 
-    Built once per process and code; Numba compiles each kernel on its first call, a few seconds.
+    ``ticks``: the control period in internal steps the steps are compiled for, or ``None`` for
+    any (see :func:`_kernel_source`). Built once per process, code and ticks; Numba compiles each
+    kernel on its first call, a few seconds.
     The serial and the parallel step are the same function, compiled without and with
     ``parallel=True``.
     """
-    step_rows, integrate_rows = _kernel_source(code)
+    step_rows, integrate_rows = _kernel_source(code, ticks)
     return Kernels(
         numba.njit(step_rows),
         numba.njit(parallel=True)(step_rows),
@@ -334,14 +362,19 @@ class StepKernel:
         model: the env's model code.
         rows: the env's rows.
         threads: ``None`` to choose as above, or a fixed count (1: the serial kernel).
+        frame_skip: the env's internal steps per control period (every call's ``n_ticks``).
 
     Attributes:
         choices: the thread counts it chooses from.
         threads: the thread count of the last step.
+        ticks: the period the kernels are compiled for (1), or ``None`` (any; see :func:`kernels`).
     """
 
-    def __init__(self, model: int, rows: int, threads: int | None) -> None:
+    def __init__(self, model: int, rows: int, threads: int | None, frame_skip: int = 1) -> None:
         self._model = model
+        # Compiled for the period only at 1 internal step (the loop over ticks then goes); a longer
+        # period spreads the loop's cost over its steps, and would be unrolled into long code.
+        self.ticks = 1 if frame_skip == 1 else None
         most = min(kernel_threads(), numba.config.NUMBA_NUM_THREADS)
         if threads is not None:
             self.choices: tuple[int, ...] = (threads,)
@@ -383,8 +416,8 @@ class StepKernel:
         """One step of every row in place (the arguments of :class:`Kernels`' steps after ``threads``)."""
         threads = self.threads = self._next()
         start = time.perf_counter()
-        if not self._run(kernels(self._model), threads, args):
-            self._run(kernels(None), threads, args)
+        if not self._run(kernels(self._model, self.ticks), threads, args):
+            self._run(kernels(None, self.ticks), threads, args)
         if len(self.choices) > 1:
             self._record(threads, time.perf_counter() - start)
 

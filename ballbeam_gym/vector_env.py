@@ -194,7 +194,7 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
         if self.backend == "numba":
             from ._numba import StepKernel
 
-            self._kernel = StepKernel(self._model, n, threads)
+            self._kernel = StepKernel(self._model, n, threads, self.frame_skip)
 
         settings = dict(
             case=case, x0=x0, ball=ball, target=target, disturbance=disturbance,
@@ -388,15 +388,14 @@ class BallBeamVectorEnv(SimulationSettings, VectorEnv):
                 f"actions must be finite voltages in [-{self.params.u_max}, {self.params.u_max}] V; "
                 f"rows {bad.tolist()} are not"
             )
-        if self.autoreset_mode == AutoresetMode.DISABLED and self._done.any():
+        ended = self._done.any()
+        if ended and self.autoreset_mode == AutoresetMode.DISABLED:
             raise RuntimeError(
                 "rows "
                 f"{np.flatnonzero(self._done).tolist()} have ended; reset them with "
                 "reset(options={'reset_mask': mask}) (autoreset_mode DISABLED)"
             )
-        restart = None
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._done.any():
-            restart = self._done
+        restart = self._done if ended and self.autoreset_mode == AutoresetMode.NEXT_STEP else None
 
         obs, rewards, terminated, truncated, on_stop, clipped, done, reason, u = self._advance(u)
         if restart is not None:

@@ -462,7 +462,7 @@ def vector_against_references(
     none = (np.zeros(num_envs, dtype=np.int64),) * 2 + (np.zeros(num_envs),)
     kernel_args = _kernel_arguments(venv, u)
     any_model_args = _kernel_arguments(venv, u)
-    any_model = _numba.kernels(None)
+    any_model = _numba.kernels(None, venv._kernel.ticks)
 
     def numpy_step() -> None:
         columns[:] = integrate(
