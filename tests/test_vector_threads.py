@@ -254,8 +254,11 @@ def test_the_reference_loop_equals_the_env_kernel():
 @needs_numba
 @pytest.mark.slow
 def test_the_reference_variants_compute_the_same_rows():
-    _, states = _reference_run(("reference", "serial", "rows_major", "fastmath"))
+    _, states = _reference_run(
+        ("reference", "serial", "serial_python_errors", "rows_major", "fastmath")
+    )
     np.testing.assert_array_equal(states["serial"], states["reference"])
+    np.testing.assert_array_equal(states["serial_python_errors"], states["reference"])
     np.testing.assert_array_equal(states["rows_major"], states["reference"])
     np.testing.assert_allclose(states["fastmath"], states["reference"], rtol=0, atol=1e-9)
 

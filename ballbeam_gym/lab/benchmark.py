@@ -309,9 +309,14 @@ def reference_loops() -> dict[str, Callable[..., None]]:
     """The reference loop compiled, and the variants it must beat (same arguments, same model).
 
     ``"reference"`` is :func:`_reference_rows` with ``parallel=True``; ``"serial"`` the same loop on
-    one thread; ``"rows_major"`` the same on a state ``(n, 4)`` (the caller passes ``x.T`` copied
-    to C order: rows contiguous); ``"fastmath"`` the reference with LLVM's fast-math flags (not the
-    same results: round-off differs). Numba compiles each on first call.
+    one thread with Numba's NumPy error model (a division by zero gives inf instead of raising,
+    as in every ``parallel=True`` loop; no division here can be by zero, so the results are the
+    same), which lets LLVM vectorise the loop over four rows at a time (the calls to ``sin`` and
+    ``cos`` stay scalar); ``"serial_python_errors"`` the same with Numba's default error model,
+    whose check before every division keeps LLVM from vectorising (the one-thread reference
+    before 2026-12-17 20:00); ``"rows_major"`` the reference on a state ``(n, 4)`` (the caller passes
+    ``x.T`` copied to C order: rows contiguous); ``"fastmath"`` the reference with LLVM's fast-math
+    flags (not the same results: round-off differs). Numba compiles each on first call.
     """
     from numba.extending import register_jitable
 
@@ -345,7 +350,8 @@ def reference_loops() -> dict[str, Callable[..., None]]:
 
     return {
         "reference": numba.njit(parallel=True)(_reference_rows),
-        "serial": numba.njit(_reference_rows),
+        "serial": numba.njit(error_model="numpy")(_reference_rows),
+        "serial_python_errors": numba.njit(_reference_rows),
         "rows_major": numba.njit(parallel=True)(rows_major),
         "fastmath": numba.njit(parallel=True, fastmath=True)(_reference_rows),
     }
@@ -411,7 +417,8 @@ def vector_against_references(
     1 ms step. Timed in turn, ``repeats`` times each, ``calls`` calls per sample:
 
     * ``reference``: the reference loop (:func:`reference_loops`, on all the process's threads), and
-      its variants ``reference_1_thread``, ``rows_major``, ``fastmath``;
+      its variants ``reference_1_thread``, ``reference_1_thread_python_errors``, ``rows_major``,
+      ``fastmath``;
     * ``bare``: the env's own compiled RK4 over the rows and nothing else (no observations, rewards,
       flags), on as many threads as the env's last step used;
     * ``kernel``: the env's compiled step alone (what ``step`` calls), and ``kernel_any_model``
@@ -453,7 +460,7 @@ def vector_against_references(
     u = actions.reshape(num_envs).copy()
     constants = (c.A, c.g, c.J0, c.m_B, c.C, c.D, c.E, c.F, c.G, c.l_over_d, DT_INTERNAL, p.x3_stop)
     loops = reference_loops()
-    x_ref, x_serial, x_fast = (np.array(venv._x) for _ in range(3))
+    x_ref, x_serial, x_fast, x_checked = (np.array(venv._x) for _ in range(4))
     x_rows = np.ascontiguousarray(venv._x.T)
     x_bare, tick_bare = np.array(venv._x), np.zeros(num_envs, dtype=np.int64)
     bare = _numba.kernels(NOMINAL).integrate_parallel
@@ -472,6 +479,9 @@ def vector_against_references(
     fns: dict[str, Callable[[], Any]] = {
         "reference": lambda: loops["reference"](x_ref, u, *constants),
         "reference_1_thread": lambda: loops["serial"](x_serial, u, *constants),
+        "reference_1_thread_python_errors": lambda: loops["serial_python_errors"](
+            x_checked, u, *constants
+        ),
         "rows_major": lambda: loops["rows_major"](x_rows, u, *constants),
         "fastmath": lambda: loops["fastmath"](x_fast, u, *constants),
         "bare": lambda: bare(

@@ -143,7 +143,11 @@ def policies_section(repeats: int) -> None:
 
 VECTOR_ROWS = (
     ("reference", "reference loop: prange over rows, all threads"),
-    ("reference_1_thread", "reference loop, one thread"),
+    ("reference_1_thread", "reference loop, one thread (vectorised by LLVM)"),
+    (
+        "reference_1_thread_python_errors",
+        "reference loop, one thread, Numba's Python error model (not vectorised)",
+    ),
     ("rows_major", "reference loop, state (n, 4)"),
     ("fastmath", "reference loop, fastmath (round-off differs)"),
     ("bare", "env's own RK4 over the rows alone"),
@@ -182,8 +186,14 @@ def vector_comparison(repeats: int, rows: int) -> None:
             f"the env's default chose {r['threads']} thread(s)"
         )
         # On busy cores the reference's one-thread variant can beat its parallel self: the ratio
-        # is to the faster of the two, the fastest plain loop of this run.
-        fastest = min(r["reference"], r["reference_1_thread"])
+        # is to the fastest of the variants that compute the same numbers, the fastest plain loop
+        # of this run.
+        fastest = min(
+            r[key]
+            for key in (
+                "reference", "reference_1_thread", "reference_1_thread_python_errors", "rows_major"
+            )
+        )  # fmt: skip
         print(
             "| | us per step | M rows/s | fastest reference loop / this (speed) "
             "| this / NumPy (speed) |"
