@@ -302,12 +302,13 @@ class Kernels(NamedTuple):
     :func:`~ballbeam_gym.transition.observation`. A row whose state turns non-finite keeps its last
     finite state and terminates, as in the env. ``integrate_parallel(threads, model, x, u, tick,
     n_ticks, start, end, force, c, omega, h, x3_stop)`` is the integration alone, the benchmark's
-    bare compiled loop.
+    bare compiled loop, and ``integrate_serial`` the same compiled without ``parallel=True``.
     """
 
     step_serial: Any
     step_parallel: Any
     integrate_parallel: Any
+    integrate_serial: Any
 
 
 @functools.cache
@@ -325,6 +326,7 @@ def kernels(code: int | None, ticks: int | None = None) -> Kernels:
         numba.njit(step_rows),
         numba.njit(parallel=True)(step_rows),
         numba.njit(parallel=True)(integrate_rows),
+        numba.njit(integrate_rows),
     )
 
 

@@ -250,9 +250,30 @@ def vector_throughput(
     return num_envs / time_per_call(step, steps, repeats)
 
 
+#: How :func:`reference_loops` compiles :func:`_reference_rows` for each variant (Numba's options).
+_REFERENCE_OPTIONS: dict[str, dict[str, Any]] = {
+    "reference": {"parallel": True},
+    "serial": {"error_model": "numpy"},
+    "serial_python_errors": {},
+    "fastmath": {"parallel": True, "fastmath": True},
+}
+
+
 def reference_loop_source() -> str:
-    """The source of the benchmark's reference loop (:func:`_rhs_7` and :func:`_reference_rows`)."""
-    return "\n\n".join(inspect.getsource(f) for f in (_rhs_7, _reference_rows))
+    """The reference loop's source and how each variant of it is compiled.
+
+    :func:`_rhs_7` and :func:`_reference_rows`, then one comment line per variant of
+    :func:`reference_loops` compiled from them (``rows_major`` is the same loop on ``(n, 4)``).
+    """
+    compiled = "\n".join(
+        f"# {name}: numba.njit({', '.join(f'{k}={v!r}' for k, v in options.items())})"
+        "(_reference_rows)"
+        if options
+        else f"# {name}: numba.njit(_reference_rows)"
+        for name, options in _REFERENCE_OPTIONS.items()
+    )
+    source = "\n\n".join(inspect.getsource(f) for f in (_rhs_7, _reference_rows))
+    return f"{source}\n\n{compiled}\n"
 
 
 def _rhs_7(
@@ -348,13 +369,11 @@ def reference_loops() -> dict[str, Callable[..., None]]:
                 x3, x4 = -x3_stop, max(x4, 0.0)
             x[i, 0], x[i, 1], x[i, 2], x[i, 3] = x1, x2, x3, x4
 
-    return {
-        "reference": numba.njit(parallel=True)(_reference_rows),
-        "serial": numba.njit(error_model="numpy")(_reference_rows),
-        "serial_python_errors": numba.njit(_reference_rows),
-        "rows_major": numba.njit(parallel=True)(rows_major),
-        "fastmath": numba.njit(parallel=True, fastmath=True)(_reference_rows),
+    loops = {
+        name: numba.njit(**options)(_reference_rows) for name, options in _REFERENCE_OPTIONS.items()
     }
+    loops["rows_major"] = numba.njit(parallel=True)(rows_major)
+    return loops
 
 
 _BUSY_LOOP = """
@@ -420,7 +439,8 @@ def vector_against_references(
       its variants ``reference_1_thread``, ``reference_1_thread_python_errors``, ``rows_major``,
       ``fastmath``;
     * ``bare``: the env's own compiled RK4 over the rows and nothing else (no observations, rewards,
-      flags), on as many threads as the env's last step used;
+      flags), on as many threads as the env's last step used (on one, compiled without
+      ``parallel=True``, as the env's one-thread step);
     * ``kernel``: the env's compiled step alone (what ``step`` calls), and ``kernel_any_model``
       the same for rows of any model (the kernel that reads each row's model), on as many threads;
     * ``env_step``: ``step`` of ``gym.make_vec("BallBeam-v0", vectorization_mode="vector_entry_point")``
@@ -463,7 +483,7 @@ def vector_against_references(
     x_ref, x_serial, x_fast, x_checked = (np.array(venv._x) for _ in range(4))
     x_rows = np.ascontiguousarray(venv._x.T)
     x_bare, tick_bare = np.array(venv._x), np.zeros(num_envs, dtype=np.int64)
-    bare = _numba.kernels(NOMINAL).integrate_parallel
+    bare_kernels = _numba.kernels(NOMINAL)
     columns = [np.array(row) for row in venv._x]
     tick_np = np.zeros(num_envs, dtype=np.int64)
     none = (np.zeros(num_envs, dtype=np.int64),) * 2 + (np.zeros(num_envs),)
@@ -484,7 +504,9 @@ def vector_against_references(
         ),
         "rows_major": lambda: loops["rows_major"](x_rows, u, *constants),
         "fastmath": lambda: loops["fastmath"](x_fast, u, *constants),
-        "bare": lambda: bare(
+        "bare": lambda: (
+            bare_kernels.integrate_serial if venv.threads == 1 else bare_kernels.integrate_parallel
+        )(
             venv.threads,
             venv._models,
             x_bare,
