@@ -6,6 +6,16 @@ registered as jit-able as they are, and :func:`ballbeam_gym.integrator.integrate
 unchanged. The results equal the pure-Python ones (the tests compare them); only the speed differs.
 Compilation takes a few seconds once per process, on first use.
 
+The vector env's kernels (:func:`kernels`, 5-15 s each to compile) are kept in Numba's on-disk
+cache, so that a fresh process loads them in well under a second: by default in ``__pycache__``
+next to this file, or, where that is not writable (a read-only install), in Numba's user cache
+directory (``~/.cache/numba`` on Linux); the environment variable ``NUMBA_CACHE_DIR`` puts them
+elsewhere. The key of an entry holds the model code, the ticks, serial or parallel, the CPU, the
+Numba and NumPy versions, ``NUMBA_NUM_THREADS`` and a hash of the sources of the equation modules
+(:class:`_KernelCache`), so an edited equation or another model never loads a stale kernel. To
+clear it, delete the ``_numba._kernel_source.locals.*.nbi`` and ``*.nbc`` files there. Without a
+writable directory the kernels are compiled once per process, as before.
+
 The vector env's kernels (:func:`kernels`) are compiled for the env's model, so that LLVM keeps
 only that model's branches, and :class:`StepKernel` runs them on the thread count that is fastest
 on the machine at the time (see docs/performance.md).
@@ -14,17 +24,23 @@ on the machine at the time (see docs/performance.md).
 from __future__ import annotations
 
 import functools
+import hashlib
 import inspect
 import math
+import sys
 import time
 from collections import deque
 from typing import Any, NamedTuple
 
 import numba
 import numpy as np
-from numba.extending import overload, register_jitable
+from llvmlite import ir as llvmir
+from numba.core import cgutils
+from numba.core.caching import FunctionCache
+from numba.extending import intrinsic, overload, register_jitable
+from numba.np.ufunc.parallel import snt_check
 
-from . import _xp, dynamics, fuzzy, integrator, transition
+from . import _xp, dynamics, fuzzy, integrator, params, transition
 from .params import Coefficients
 from .threads import kernel_threads
 
@@ -97,6 +113,57 @@ def _row_coefficients(c: np.ndarray, i: int) -> Coefficients:  # pragma: no cove
         c[0, i], c[1, i], c[2, i], c[3, i], c[4, i], c[5, i], c[6, i], c[7, i], c[8, i], c[9, i],
         c[10, i], c[11, i], c[12, i],
     )  # fmt: skip
+
+
+@intrinsic
+def _get_threads_symbol(typingctx: Any) -> Any:  # pragma: no cover - compiled
+    """The threading layer's ``get_num_threads``, called by its symbol name."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fn = cgutils.get_or_insert_function(
+            builder.module, llvmir.FunctionType(llvmir.IntType(32), []), "get_num_threads"
+        )  # int get_num_threads(void)
+        return builder.sext(builder.call(fn, []), cgutils.intp_t)
+
+    return numba.types.intp(), codegen
+
+
+@intrinsic
+def _set_threads_symbol(typingctx: Any, n: Any) -> Any:  # pragma: no cover - compiled
+    """The threading layer's ``set_num_threads(n)``, called by its symbol name."""
+    if not isinstance(n, numba.types.Integer):
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fn = cgutils.get_or_insert_function(
+            builder.module,
+            llvmir.FunctionType(llvmir.VoidType(), [llvmir.IntType(32)]),
+            "set_num_threads",
+        )  # void set_num_threads(int count)
+        n = context.cast(builder, args[0], signature.args[0], numba.types.intp)
+        builder.call(fn, [builder.trunc(n, llvmir.IntType(32))])
+        return context.get_dummy_value()
+
+    return numba.types.none(n), codegen
+
+
+@register_jitable
+def _get_threads() -> int:  # pragma: no cover - compiled
+    """``numba.get_num_threads()`` in a kernel that can be cached on disk.
+
+    Numba's own jit-ed ``get_num_threads`` and ``set_num_threads`` call the threading layer through
+    ctypes pointers that it bakes into the code, which makes a function that calls them impossible
+    to cache ("uses dynamic globals"). These call the same C functions by their symbol names, which
+    Numba registers when it launches its threads (:func:`kernels` launches them first).
+    """
+    return _get_threads_symbol()
+
+
+@register_jitable
+def _set_threads(n: int) -> None:  # pragma: no cover - compiled
+    """``numba.set_num_threads(n)`` in a kernel that can be cached on disk (see :func:`_get_threads`)."""
+    snt_check(n)
+    _set_threads_symbol(n)
 
 
 def _kernel_source(code: int | None, ticks: int | None = None) -> tuple[Any, Any]:
@@ -210,8 +277,8 @@ def _kernel_source(code: int | None, ticks: int | None = None) -> tuple[Any, Any
         # overlap). The bounds are read once for all rows.
         lo = (low[0], low[1], low[2], low[3])
         hi = (high[0], high[1], high[2], high[3])
-        previous = numba.get_num_threads()
-        numba.set_num_threads(threads)
+        previous = _get_threads()
+        _set_threads(threads)
         for i in numba.prange(x.shape[1]):  # a plain range where compiled without parallel=True
             ui = min(max(u[i], -u_max), u_max)
             x1_0, x2_0, x3_0, x4_0 = x[0, i], x[1, i], x[2, i], x[3, i]
@@ -250,7 +317,7 @@ def _kernel_source(code: int | None, ticks: int | None = None) -> tuple[Any, Any
             reason[i] = code_i
             for k in range(5):
                 obs[i, k] = o[k]
-        numba.set_num_threads(previous)
+        _set_threads(previous)
         return True
 
     def integrate_rows(
@@ -268,8 +335,8 @@ def _kernel_source(code: int | None, ticks: int | None = None) -> tuple[Any, Any
         h: float,
         x3_stop: float,
     ) -> None:  # pragma: no cover - compiled
-        previous = numba.get_num_threads()
-        numba.set_num_threads(threads)
+        previous = _get_threads()
+        _set_threads(threads)
         for i in numba.prange(x.shape[1]):
             x1, x2, x3, x4, _ = integrate_row(
                 model[i], x[0, i], x[1, i], x[2, i], x[3, i], u[i], tick[i], n_ticks,
@@ -280,7 +347,7 @@ def _kernel_source(code: int | None, ticks: int | None = None) -> tuple[Any, Any
             x[2, i] = x3
             x[3, i] = x4
             tick[i] += n_ticks
-        numba.set_num_threads(previous)
+        _set_threads(previous)
 
     return step_rows, integrate_rows
 
@@ -311,22 +378,74 @@ class Kernels(NamedTuple):
     integrate_serial: Any
 
 
+#: The modules whose functions are compiled into the kernels (with this one, through
+#: :func:`_register`), whose sources key the on-disk cache (see :class:`_KernelCache`).
+_SOURCES = (_xp, dynamics, fuzzy, integrator, transition, params, sys.modules[__name__])
+
+
+@functools.cache
+def _sources_digest() -> str:
+    """A hash of the sources of :data:`_SOURCES` and of NumPy's version, part of every cache key."""
+    digest = hashlib.sha256(np.__version__.encode())
+    for module in _SOURCES:
+        with open(module.__file__, "rb") as f:
+            digest.update(f.read())
+    return digest.hexdigest()
+
+
+class _KernelCache(FunctionCache):
+    """Numba's on-disk cache of a function, keyed also by the kernel's variant and the sources.
+
+    Numba keys a cached function by its signature, the CPU, its bytecode and (pickled) its closure
+    variables, and invalidates the cache file when the function's own source file changes. That
+    leaves two gaps for the kernels: the serial and the parallel kernel are the same function (same
+    file name, same key: the one compiled first would be loaded for both), and a change to the
+    equations in another module (``dynamics.py``, ``integrator.py``, ...) would not be seen. The key
+    here adds the variant (kernel, model code, ticks, parallel) and :func:`_sources_digest`.
+    """
+
+    def __init__(self, py_func: Any, variant: tuple[Any, ...]) -> None:
+        self._variant = variant
+        super().__init__(py_func)
+
+    def _index_key(self, sig: Any, codegen: Any) -> tuple[Any, ...]:
+        return (*super()._index_key(sig, codegen), self._variant, _sources_digest())
+
+
+def _compile(func: Any, variant: tuple[Any, ...], parallel: bool) -> Any:
+    """``numba.njit(func)`` (with ``parallel``), cached on disk under ``variant`` where it can be.
+
+    Without a writable cache directory (see the module's docstring) it compiles once per process,
+    as without the cache.
+    """
+    dispatcher = numba.njit(parallel=parallel)(func)
+    try:
+        # snt_check's bound, NUMBA_NUM_THREADS, is compiled into the kernel
+        key = (*variant, parallel, numba.config.NUMBA_NUM_THREADS)
+        dispatcher._cache = _KernelCache(dispatcher.py_func, key)
+    except RuntimeError:  # Numba found no writable directory for the cache
+        pass
+    return dispatcher
+
+
 @functools.cache
 def kernels(code: int | None, ticks: int | None = None) -> Kernels:
     """The compiled kernels for rows that all have model ``code``, or (``None``) any models.
 
     ``ticks``: the control period in internal steps the steps are compiled for, or ``None`` for
     any (see :func:`_kernel_source`). Built once per process, code and ticks; Numba compiles each
-    kernel on its first call, a few seconds.
+    kernel on its first call (several seconds) or loads it from its on-disk cache (see the
+    module's docstring).
     The serial and the parallel step are the same function, compiled without and with
     ``parallel=True``.
     """
+    numba.get_num_threads()  # launches the threads: the kernels call their C functions by name
     step_rows, integrate_rows = _kernel_source(code, ticks)
     return Kernels(
-        numba.njit(step_rows),
-        numba.njit(parallel=True)(step_rows),
-        numba.njit(parallel=True)(integrate_rows),
-        numba.njit(integrate_rows),
+        _compile(step_rows, ("step", code, ticks), parallel=False),
+        _compile(step_rows, ("step", code, ticks), parallel=True),
+        _compile(integrate_rows, ("integrate", code), parallel=True),
+        _compile(integrate_rows, ("integrate", code), parallel=False),
     )
 
 
