@@ -147,23 +147,39 @@ def _set_threads_symbol(typingctx: Any, n: Any) -> Any:  # pragma: no cover - co
     return numba.types.none(n), codegen
 
 
-@register_jitable
-def _get_threads() -> int:  # pragma: no cover - compiled
-    """``numba.get_num_threads()`` in a kernel that can be cached on disk.
+def _get_threads() -> int:
+    """``numba.get_num_threads()``, in a kernel that can be cached on disk.
 
     Numba's own jit-ed ``get_num_threads`` and ``set_num_threads`` call the threading layer through
     ctypes pointers that it bakes into the code, which makes a function that calls them impossible
-    to cache ("uses dynamic globals"). These call the same C functions by their symbol names, which
-    Numba registers when it launches its threads (:func:`kernels` launches them first).
+    to cache ("uses dynamic globals"). Compiled, these call the same C functions by their symbol
+    names, which Numba registers when it launches its threads (:func:`kernels` launches them
+    first); in Python (``NUMBA_DISABLE_JIT``) they are Numba's functions.
     """
-    return _get_threads_symbol()
+    return numba.get_num_threads()
 
 
-@register_jitable
-def _set_threads(n: int) -> None:  # pragma: no cover - compiled
-    """``numba.set_num_threads(n)`` in a kernel that can be cached on disk (see :func:`_get_threads`)."""
-    snt_check(n)
-    _set_threads_symbol(n)
+def _set_threads(n: int) -> None:
+    """``numba.set_num_threads(n)``, in a kernel that can be cached on disk (see :func:`_get_threads`)."""
+    numba.set_num_threads(n)
+
+
+@overload(_get_threads)
+def _get_threads_compiled() -> Any:  # pragma: no cover - compiled
+    def impl() -> Any:
+        return _get_threads_symbol()
+
+    return impl
+
+
+@overload(_set_threads)
+def _set_threads_compiled(n: Any) -> Any:  # pragma: no cover - compiled
+    # (the implementation's signature must equal this one's, annotations included)
+    def impl(n: Any) -> Any:
+        snt_check(n)
+        _set_threads_symbol(n)
+
+    return impl
 
 
 def _kernel_source(code: int | None, ticks: int | None = None) -> tuple[Any, Any]:
@@ -419,6 +435,8 @@ def _compile(func: Any, variant: tuple[Any, ...], parallel: bool) -> Any:
     as without the cache.
     """
     dispatcher = numba.njit(parallel=parallel)(func)
+    if not hasattr(dispatcher, "py_func"):  # NUMBA_DISABLE_JIT: the Python function itself
+        return dispatcher
     try:
         # snt_check's bound, NUMBA_NUM_THREADS, is compiled into the kernel
         key = (*variant, parallel, numba.config.NUMBA_NUM_THREADS)
