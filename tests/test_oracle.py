@@ -49,7 +49,10 @@ def test_stored_results_match_the_suite_and_score_the_oracle_1(name):
     np.testing.assert_allclose(again, J, rtol=0, atol=0)
 
 
-@pytest.mark.parametrize("name", STORED)
+@pytest.mark.parametrize(
+    "name",  # test's in the default run; the other suites' (34 s) with -m slow
+    [n if n == "test" else pytest.param(n, marks=pytest.mark.slow) for n in STORED],
+)
 def test_the_stored_floor_is_the_default_lqr_of_today(name):
     suite = get_suite(name)
     sample = dataclasses.replace(suite, episodes=suite.episodes[:4])

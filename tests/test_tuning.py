@@ -84,6 +84,7 @@ def test_a_study_in_sqlite_resumes_and_a_seeded_study_repeats_its_trials(tmp_pat
     assert values == [t.value for t in study.trials[:3]]
 
 
+@pytest.mark.slow  # 33 s; the SQLite storage's test above stays in the default run
 def test_a_journal_storage_and_the_budget(tmp_path):
     url = f"journal:{tmp_path / 'tune.log'}"
     study = tune("lqr", trials=50, storage=url, study_name="lqr", seed=0, episodes=2, batches=1,
