@@ -167,17 +167,11 @@ def load_config(config: str | Path) -> dict[str, Any]:
         raise ValueError(
             f"{path}: distribution must be one of {list(DISTRIBUTIONS)}, got {data['distribution']!r}"
         )
-    try:
-        AgentSpec.from_dict(data["agent"])
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{path}: agent: {err}") from None
+    _check_block(path, "agent", AgentSpec.from_dict, data["agent"])
     if data["algo"] == "dagger":
         from .dagger import DaggerSettings
 
-        try:
-            DaggerSettings.from_dict(data.get("dagger"))
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{path}: dagger: {err}") from None
+        _check_block(path, "dagger", DaggerSettings.from_dict, data.get("dagger"))
     elif "dagger" in data:
         raise ValueError(f"{path}: a dagger block needs algo: dagger, not {data['algo']!r}")
     if "init" in data:
@@ -188,12 +182,17 @@ def load_config(config: str | Path) -> dict[str, Any]:
             raise ValueError(
                 f"{path}: an init block needs algo in {list(INIT_ALGORITHMS)}, not {data['algo']!r}"
             )
-        try:
-            InitSettings.from_dict(data["init"])
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{path}: init: {err}") from None
+        _check_block(path, "init", InitSettings.from_dict, data["init"])
     data["name"] = path.stem
     return data
+
+
+def _check_block(path: Path, name: str, parse: Any, block: Any) -> None:
+    """Parse a config's block ``name`` with ``parse``; its error, naming the file and the block."""
+    try:
+        parse(block)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: {name}: {err}") from None
 
 
 def environment(config: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
