@@ -9,11 +9,14 @@ instant. CasADi is an optional dependency: ``pip install "ballbeam-tsfadsc[mpc]"
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import re
+import signal
+import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -84,6 +87,45 @@ def _import_casadi() -> Any:
             'NMPC needs CasADi, an optional dependency: pip install "ballbeam-tsfadsc[mpc]"'
         ) from err
     return casadi
+
+
+#: The signals a solve holds until it returns (:func:`_signals_after_solve`).
+_HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _signals_after_solve() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) and SIGTERM while CasADi solves, and deliver them when it returns.
+
+    CasADi checks for signals during a solve; when the Python handler raises there (Ctrl-C's
+    ``KeyboardInterrupt``, the ``SystemExit`` of a SIGTERM handler such as the lab commands'),
+    it prints ``KeyboardInterrupt``, drops the exception and finishes the solve: the program ran
+    on, and a tuning run killed by SIGTERM kept tuning. Here a recording handler stands in for
+    the solve (a few microseconds; a solve takes milliseconds), and each signal that came is
+    then handed to the handler that was there before, outside CasADi: the exception is raised
+    where the caller can see it, at most one solve late. Only the main thread can set handlers;
+    elsewhere the solve runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+
+    def record(signum: int, frame: Any) -> None:
+        caught.append(signum)
+
+    previous = {s: signal.signal(s, record) for s in _HELD_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        for signum in dict.fromkeys(caught):
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, None)
+            elif handler in (signal.SIG_DFL, None):
+                signal.raise_signal(signum)
 
 
 def _status_of(stats: dict[str, Any]) -> int:
@@ -715,11 +757,11 @@ class NMPC(Controller):
         guess = self._guess(x0, float(refs[0, 0]), d_hat, row)
         start = time.perf_counter()
         try:
-            sol = self._nlpsol(
-                x0=guess, p=np.r_[x0, d_hat, refs.ravel(), self._plant_values], lbx=self._lbw,
-                ubx=self._ubw,
-                lbg=self._lbg, ubg=self._ubg,
-            )  # fmt: skip
+            with _signals_after_solve():
+                sol = self._nlpsol(
+                    x0=guess, p=np.r_[x0, d_hat, refs.ravel(), self._plant_values],
+                    lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg,
+                )  # fmt: skip
             stats = self._nlpsol.stats()
         except RuntimeError:
             sol, stats = None, {"success": False, "return_status": "exception"}

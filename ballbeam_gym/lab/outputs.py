@@ -30,6 +30,7 @@ A script writes its run into a :class:`ResultsFolder`. The rules, in the order t
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime
 import fnmatch
@@ -253,7 +254,9 @@ class ResultsFolder:
         self._in_place = self.out.is_dir() and (
             bool(foreign) or cwd == self.out or self.out in cwd.parents
         )
-        self._make_tmp(given)
+        self._given = given
+        self._entered = False
+        self._make_tmp(probe=True)
 
     def _declared(self, name: str) -> bool:
         return any(fnmatch.fnmatchcase(name, pattern) for pattern in self.outputs)
@@ -265,19 +268,32 @@ class ResultsFolder:
     def _tmp_prefix(self) -> str:
         return f"{_TMP_SENTINEL}-" if self._in_place else f".{self.out.name}.tmp-"
 
-    def _make_tmp(self, given: Path) -> None:
+    def _make_tmp(self, probe: bool = False) -> Path:
+        """Create the temporary folder (and the folders above it that do not exist yet).
+
+        With ``probe`` (at construction: an unwritable ``--out`` is refused before the work),
+        everything created is removed again at once, so that a run stopped before it is
+        entered (a signal during its work, an error) leaves nothing behind.
+        """
         parent = self._tmp_parent()
+        missing = [p for p in (parent, *parent.parents) if not p.exists()]
+        tmp = parent / f"{self._tmp_prefix()}{os.getpid()}"
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            tmp = parent / f"{self._tmp_prefix()}{os.getpid()}"
             _remove(tmp)
             tmp.mkdir()
             (tmp / _TMP_SENTINEL).write_text(
                 f"{PROJECT} temporary results of process {os.getpid()}\n"
             )
         except OSError as err:
-            raise ValueError(f"--out {given} cannot be written: {err}") from None
-        self._tmp = tmp
+            raise ValueError(f"--out {self._given} cannot be written: {err}") from None
+        finally:
+            if probe:
+                shutil.rmtree(tmp, ignore_errors=True)
+                for p in missing:  # innermost first
+                    with contextlib.suppress(OSError):
+                        p.rmdir()
+        return tmp
 
     def _recover(self) -> None:
         """Remove what killed runs left here; put back an earlier run caught half-replaced."""
@@ -307,7 +323,9 @@ class ResultsFolder:
 
     # --- the run -------------------------------------------------------------------------------
     def __enter__(self) -> Path:
-        assert self._tmp is not None, "a ResultsFolder is entered once"
+        assert not self._entered, "a ResultsFolder is entered once"
+        self._entered = True
+        self._tmp = self._make_tmp()
         return self._tmp
 
     def __exit__(
