@@ -124,3 +124,32 @@ def test_the_smoothness_script_compares_each_seed_on_shared_episodes(tmp_path):
     # fam@1: TV 15 / 30; it lost the first noisy episode, the second at 0.5
     assert [c.strip() for c in table["fam@1"]] == ["3", "0.50", "1 / 2", "0.5000", "0.5000"]
     assert [c.strip() for c in table["ref"]][:2] == ["3", "1.00"]
+
+
+def test_the_gap_by_category_counts_each_seeds_failures_on_the_references_episodes(tmp_path):
+    rows = _folder(
+        tmp_path / "cmp", [("ref", {}, 0.01, 0), ("fam@0", {}, 0.02, 1), ("fam@1", {}, 0.02, 2)]
+    )
+    for row in (
+        rows
+    ):  # fam@0 loses the ball in episode 0 (case 1), fam@1 ends episode 5 (case 2) off the band
+        if (row["policy"], row["episode"]) == ("fam@0", 0):
+            row.update(success=False, terminated=True, duration_s=5.0)
+        if (row["policy"], row["episode"]) == ("fam@1", 5):
+            row.update(success=False)
+    write_csv(rows, tmp_path / "cmp" / "episodes.csv",
+              ("policy", "suite", "suite_version", "episode", "mode", "tags", *METRIC_COLUMNS))  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "against_best.py"), str(tmp_path / "cmp"),
+         "--learned", "fam", "--against", "ref", "--suite", "paper", "--by-category"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    table = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+             for line in done.stdout.splitlines()[2:]}  # fmt: skip
+    assert list(table) == ["case 1", "case 2", "case 3", "case 4", "all"]
+    assert table["case 1"][:5] == ["2", "1.00", "0.75", "1", "0 / 1"]
+    assert table["case 2"][:5] == ["2", "1.00", "0.75", "1", "1 / 0"]
+    assert table["case 3"][:5] == ["2", "1.00", "1.00", "0", "0 / 0"]
+    assert table["all"][:5] == ["8", "1.00", "0.88", "2", "1 / 1"]
+    assert float(table["case 3"][5]) > 1.0  # the family's error is about twice the reference's
