@@ -100,6 +100,22 @@ def test_bad_folders_are_refused_before_anything_is_written(tmp_path):
     assert not (tmp_path / "lb2").exists() and not (tmp_path / "lb3").exists()
 
 
+def test_replace_earlier_takes_a_label_from_the_last_folder_and_says_so(tmp_path):
+    _folder(tmp_path / "a", [("lqr", {}, 0.01, 0), ("lqr-tuned", {}, 0.05, 1)])
+    _folder(tmp_path / "b", [("lqr-tuned", {}, 0.002, 2)])  # re-tuned: now far better than lqr
+    done = _run(tmp_path / "a", tmp_path / "b", "--out", tmp_path / "lb", "--no-figures",
+                "--replace-earlier")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    with (tmp_path / "lb" / "scorecard.csv").open() as f:
+        table = {r["policy"]: r for r in csv.DictReader(f)}
+    assert sorted(table) == ["lqr", "lqr-tuned"]
+    assert table["lqr-tuned"]["rank"] == "1" and table["lqr"]["rank"] == "2"
+    header = (tmp_path / "lb" / "scorecard.md").read_text()
+    assert f"Replaced: `lqr-tuned` from `{tmp_path / 'b'}` (not `{tmp_path / 'a'}`)" in header
+    record = json.loads((tmp_path / "lb" / "run.json").read_text())
+    assert record["replaced"] == {"lqr-tuned": str(tmp_path / "b")}
+
+
 def test_the_smoothness_script_compares_each_seed_on_shared_episodes(tmp_path):
     from ballbeam_gym.lab.suites import get_suite
 
