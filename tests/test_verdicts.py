@@ -98,6 +98,31 @@ def test_the_rendered_verdict_states_both_sides_and_the_paired_tests(tmp_path):
     assert "Verdict: **tie: no paired test says they differ**" in text
 
 
+def test_a_learned_row_of_fewer_than_five_seeds_is_named_beside_the_verdict_not_in_it(tmp_path):
+    folder = _folder(tmp_path)
+    with (folder / "scorecard.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    rows.insert(0, _row(1, "lucky", 0.999, 0.009, seeds=1))  # one seed, above every other row
+    _write(folder / "scorecard.csv", rows, SCORE_COLUMNS)
+    record = json.loads((folder / "run.json").read_text())
+    record["policies"].append({"label": "lucky", "kind": "agent"})
+    (folder / "run.json").write_text(json.dumps(record))
+    (v,) = suite_verdicts(folder)
+    assert [r["policy"] for r in v.learned] == ["agent-a", "agent-b"]
+    assert [r["policy"] for r in v.unpublished] == ["lucky"]
+    text = render_verdicts([folder])
+    assert "Best learned: `agent-a`" in text
+    assert (
+        "fewer than 5 seeds, not published entries, so not in the verdict: `lucky` (1 seed" in text
+    )
+    # with no learned row of five seeds there is no verdict, and the table says why
+    kept = [r for r in rows if not r["policy"].startswith("agent")]
+    _write(folder / "scorecard.csv", kept, SCORE_COLUMNS)
+    (v,) = suite_verdicts(folder)
+    assert v.learned == () and v.verdict == "" and [r["policy"] for r in v.unpublished] == ["lucky"]
+    assert "No learned entry of at least 5 seeds was ranked here" in render_verdicts([folder])
+
+
 def test_kinds_of_a_leaderboard_come_from_its_sources(tmp_path):
     source = _folder(tmp_path, "a")
     board = tmp_path / "board"

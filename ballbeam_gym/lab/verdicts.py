@@ -8,7 +8,10 @@ answered per suite from what ``ballbeam-compare`` or ``ballbeam-leaderboard`` wr
   ``builtin`` and ``tuned`` of the comparison's ``run.json``) or **learned** (an agent: shipped,
   exported, an SB3 zip or an RL Zoo folder);
 * the **best** of each side are the rows of the lowest rank (ranks allow ties; among tied rows the
-  one of the highest IQM score, else the lowest mean J, is named first);
+  one of the highest IQM score, else the lowest mean J, is named first); a learned row counts
+  only as a published entry, a family of at least :data:`MIN_SEEDS` training seeds (the
+  protocol's rule; docs/protocol.md): a learned row of fewer seeds that ranks above it is named
+  beside the verdict, not in it;
 * the verdict between them is their pair's row in ``pairs.csv``: the Wilcoxon test on J over all
   the suite's episodes and McNemar's on success, Holm within the pair (the family fixed by the
   suite, not by who else is in the table).
@@ -25,11 +28,20 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["CLASSICAL_KINDS", "SuiteVerdict", "policy_kinds", "render_verdicts", "suite_verdicts"]
+__all__ = [
+    "CLASSICAL_KINDS",
+    "MIN_SEEDS",
+    "SuiteVerdict",
+    "policy_kinds",
+    "render_verdicts",
+    "suite_verdicts",
+]
 
 #: The resolver's kinds of a classical controller; every other kind is a learned policy.
 CLASSICAL_KINDS = ("builtin", "tuned")
 _FILES = ("scorecard.csv", "pairs.csv", "run.json")
+#: The fewest training seeds of a learned entry that a verdict may name (protocol v2).
+MIN_SEEDS = 5
 
 
 @dataclass(frozen=True)
@@ -41,7 +53,9 @@ class SuiteVerdict:
         track: ``"causal"`` or ``"preview"``.
         episodes: the suite's episodes.
         classical: the best classical row(s) of the scorecard (tied rows all listed).
-        learned: the best learned row(s).
+        learned: the best learned row(s) of at least :data:`MIN_SEEDS` seeds.
+        unpublished: the learned rows of fewer seeds ranked above ``learned`` (or all of them
+            when no learned row has enough seeds).
         tests: the pair's rows of ``pairs.csv`` between the first of each (``test`` ``J``,
             ``success`` and any per-tag ``J <tag>``), oriented with the classical row as A.
         verdict: the pair's verdict in words, from ``pairs.csv``.
@@ -56,6 +70,7 @@ class SuiteVerdict:
     tests: tuple[Mapping[str, str], ...]
     verdict: str
     winner: str
+    unpublished: tuple[Mapping[str, str], ...] = ()
 
 
 def _read_csv(path: Path) -> list[dict[str, str]]:
@@ -134,7 +149,12 @@ def suite_verdicts(folder: str | Path) -> list[SuiteVerdict]:
         if unknown:
             raise ValueError(f"{folder}: no kind recorded for {unknown}; known: {sorted(kinds)}")
         classical = _best([r for r in rows if kinds[r["policy"]] in CLASSICAL_KINDS])
-        learned = _best([r for r in rows if kinds[r["policy"]] not in CLASSICAL_KINDS])
+        agents = [r for r in rows if kinds[r["policy"]] not in CLASSICAL_KINDS]
+        learned = _best([r for r in agents if _seeds(r) >= MIN_SEEDS])
+        unpublished = tuple(
+            r for r in sorted(agents, key=_order)
+            if _seeds(r) < MIN_SEEDS and (not learned or _order(r) < _order(learned[0]))
+        )  # fmt: skip
         tests: tuple[dict[str, str], ...] = ()
         verdict, winner = "", ""
         if classical and learned:
@@ -158,9 +178,14 @@ def suite_verdicts(folder: str | Path) -> list[SuiteVerdict]:
                 tests,
                 verdict,
                 winner,
+                unpublished,
             )
         )
     return out
+
+
+def _seeds(row: Mapping[str, str]) -> int:
+    return int(row.get("seeds") or 1)
 
 
 def _oriented(row: Mapping[str, str], a: str) -> dict[str, str]:
@@ -187,7 +212,7 @@ def _complement(value: str) -> str:
 
 
 def _row_text(row: Mapping[str, str]) -> str:
-    seeds = int(row.get("seeds") or 1)
+    seeds = _seeds(row)
     iqm = row.get("iqm_score", "")
     score = (
         f", IQM score {float(iqm):.3f} [{float(row['iqm_low']):.3f}, {float(row['iqm_high']):.3f}]"
@@ -224,11 +249,19 @@ def render_verdicts(folders: Sequence[str | Path], level: int = 2) -> str:
     for folder in folders:
         for v in suite_verdicts(folder):
             lines = [f"{hashes} {v.suite} ({v.episodes} episodes, {v.track} track)", ""]
+            few = (
+                f"Learned rows of fewer than {MIN_SEEDS} seeds, not published entries, so not in "
+                "the verdict: " + ", ".join(_row_text(r) for r in v.unpublished) + "."
+            )
             if not v.classical or not v.learned:
-                lines.append(
-                    f"Only {'classical' if v.classical else 'learned'} policies were ranked here "
-                    f"(`{folder}`): no verdict."
-                )
+                if v.classical and v.unpublished:
+                    lines.append(f"No learned entry of at least {MIN_SEEDS} seeds was ranked here "
+                                 f"(`{folder}`): no verdict. {few}")  # fmt: skip
+                else:
+                    lines.append(
+                        f"Only {'classical' if v.classical else 'learned'} policies were ranked "
+                        f"here (`{folder}`): no verdict."
+                    )
                 parts.append("\n".join(lines))
                 continue
             for side, rows in (("classical", v.classical), ("learned", v.learned)):
@@ -240,5 +273,7 @@ def render_verdicts(folders: Sequence[str | Path], level: int = 2) -> str:
                 lines.append(f"* Best {side}: {_row_text(rows[0])}{tied}.")
             lines.append("* Paired: " + "; ".join(_test_text(t) for t in v.tests) + ".")
             lines.append(f"* Verdict: **{v.verdict}** (from `{Path(folder)}`).")
+            if v.unpublished:
+                lines.append(f"* {few}")
             parts.append("\n".join(lines))
     return "\n\n".join(parts)
