@@ -95,7 +95,7 @@ def bar_checks(
 
 
 DEFAULT_POLICIES = (
-    "tsfadsc", "smc", "lqr", "nmpc", "sac", "td3", "ppo", "sac-rig", "residual-tsfadsc",
+    "tsfadsc", "smc", "lqr", "nmpc", "sac", "td3", "ppo", "sac-rig", "residual-tsfadsc", "dagger",
 )  # fmt: skip
 SMOOTHNESS_COLUMNS = (
     "policy", "setting", "case", "holds_band", "max_error_after_mm", "time_on_stop_s",

@@ -47,7 +47,7 @@ from ballbeam_gym.lab.cli import (
 from ballbeam_gym.lab.experiments import CSV_COLUMNS, SweepRanges, paper_rows, sweep, sweep_summary
 from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.report import EXPLANATIONS, check_claims, render_report
-from ballbeam_gym.lab.resolve import builtin_names, expand_families
+from ballbeam_gym.lab.resolve import builtin_names, expand_families, parse_spec
 from ballbeam_gym.lab.rig_study import DEFAULT_POLICIES as RIG_POLICIES
 from ballbeam_gym.lab.rig_study import SMOOTHNESS_COLUMNS, rig_study
 from ballbeam_gym.lab.runner import evaluate
@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     say("paper suite, every built-in policy")
     paper = get_suite("paper")
     specs = expand_families(builtin_names())  # a family of trained seeds: every seed
-    labels = {s: s for s in specs}
+    labels = {s: parse_spec(s).label for s in specs}  # a family's seed: sac-rig@0
     results = evaluate(specs, [paper], executor=executor)
     table = paper_rows(results, paper, labels)
 
@@ -212,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         "ppo",
         "sac-rig",
         "residual-tsfadsc",
+        "dagger",
     )
     sweep_specs = [s for s in expand_families(list(swept_names)) if s in specs]
     swept = sweep(sweep_specs, args.sweep_episodes, ranges, seed=args.seed, executor=executor)
@@ -220,13 +221,13 @@ def main(argv: list[str] | None = None) -> int:
         s = sweep_summary(swept[spec], edges)
         rows_s.append(
             [
-                spec,
+                labels[spec],
                 f"{s['success']:.3f} [{s['low']:.3f}, {s['high']:.3f}]",
                 f"{s['terminated']:.3f}",
             ]
             + [f"{rate:.2f} [{lo:.2f}, {hi:.2f}]" for _, _, _, rate, lo, hi in s["bins"]]
         )
-    robust = {spec: sweep_summary(swept[spec], edges) for spec in sweep_specs}
+    robust = {labels[spec]: sweep_summary(swept[spec], edges) for spec in sweep_specs}
     robust = {k: v for k, v in robust.items() if v["success"] >= 0.8}
     weakest = min(robust, key=lambda k: robust[k]["bins"][-1][3]) if robust else None
     finding = ""
@@ -264,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
         for spec in nmpc_specs:
             s = sweep_summary(small[spec], edges)
             rows_n.append(
-                [spec, f"{s['success']:.3f} [{s['low']:.3f}, {s['high']:.3f}]"]
+                [labels[spec], f"{s['success']:.3f} [{s['low']:.3f}, {s['high']:.3f}]"]
                 + [f"{rate:.2f} [{lo:.2f}, {hi:.2f}]" for _, _, _, rate, lo, hi in s["bins"]]
             )
         sweep_text += (
@@ -283,8 +284,8 @@ def main(argv: list[str] | None = None) -> int:
 
     say("learned policies on the rig")
     rig_specs = [s for s in expand_families(list(RIG_POLICIES)) if s in specs]
-    study = rig_study(rig_specs, executor=executor, level=3, holdout=False)
-    classical = [s for s in rig_specs if "@" not in s]
+    study = rig_study(rig_specs, labels, executor=executor, level=3, holdout=False)
+    classical = [labels[s] for s in rig_specs if "@" not in s]
     rig_text = (
         "The classical controllers, the first agents (trained on the plain 1 ms model) and the "
         "rig agents on the paper's cases under the rig model, with the noise off and on and on the "
@@ -294,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         "8 s on (18 s in case 4) and never on a stop. Each bar is a policy's own; how the "
         "policies rank against each other is the next section's, from paired tests on protocol "
         "v2's suites.\n\n"
-        + study.verdicts([s for s in rig_specs if s not in classical], classical)
+        + study.verdicts([labels[s] for s in rig_specs if labels[s] not in classical], classical)
         + "\n\n"
         + study.smoothness_md
     )
