@@ -169,3 +169,31 @@ def test_the_gap_by_category_counts_each_seeds_failures_on_the_references_episod
     assert table["case 3"][:5] == ["2", "1.00", "1.00", "0", "0 / 0"]
     assert table["all"][:5] == ["8", "1.00", "0.88", "2", "1 / 1"]
     assert float(table["case 3"][5]) > 1.0  # the family's error is about twice the reference's
+
+
+def test_the_tuned_gains_script_orients_each_pair_default_first(tmp_path):
+    columns = ("suite", "policy_a", "policy_b", "test", "episodes", "a_better", "b_better", "p_holm",
+               "verdict")  # fmt: skip
+    rows = [  # lqr-tuned is A in the file, smc the default A; an unrelated pair is left out
+        {"suite": "test", "policy_a": "lqr-tuned", "policy_b": "lqr", "test": "J", "episodes": 10,
+         "a_better": 2, "b_better": 8, "p_holm": 0.01, "verdict": "lqr wins"},
+        {"suite": "test", "policy_a": "lqr-tuned", "policy_b": "lqr", "test": "success",
+         "episodes": 10, "a_better": 1, "b_better": 3, "p_holm": 0.5, "verdict": "lqr wins"},
+        {"suite": "test", "policy_a": "smc", "policy_b": "smc-tuned", "test": "J", "episodes": 10,
+         "a_better": 1, "b_better": 9, "p_holm": 0.004, "verdict": "smc-tuned wins"},
+        {"suite": "test", "policy_a": "smc", "policy_b": "smc-tuned", "test": "success",
+         "episodes": 10, "a_better": 0, "b_better": 2, "p_holm": 0.5, "verdict": "smc-tuned wins"},
+        {"suite": "test", "policy_a": "smc", "policy_b": "lqr", "test": "J", "episodes": 10,
+         "a_better": 5, "b_better": 5, "p_holm": 1.0, "verdict": "tie"},
+    ]  # fmt: skip
+    write_csv(rows, tmp_path / "pairs.csv", columns)
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "tuned_gains.py"), str(tmp_path)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    table = [[c.strip() for c in line.split("|")[1:-1]] for line in done.stdout.splitlines()[2:]]
+    assert table == [
+        ["test", "lqr", "lqr-tuned", "8 / 2 (10)", "0.01", "3 / 1", "0.5", "lqr wins"],
+        ["test", "smc", "smc-tuned", "1 / 9 (10)", "0.004", "0 / 2", "0.5", "smc-tuned wins"],
+    ]
