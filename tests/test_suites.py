@@ -257,3 +257,37 @@ def test_holdout_counts(holdout):
 def test_holdout_mismatch_and_rig_episodes_are_balanced_across_the_categories(holdout, tag):
     counts = collections.Counter(e.tags[0] for e in holdout.episodes if tag in e.tags)
     assert counts == dict.fromkeys(HOLDOUT_CATEGORIES, 10)
+
+
+def test_the_noise_losses_script_pairs_each_noisy_episode_with_its_quiet_twin(tmp_path):
+    import dataclasses
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "noise_losses.py"
+    spec = importlib.util.spec_from_file_location("noise_losses", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    suite = get_suite("test")
+    on, off = module.quiet_twin(suite)
+    assert len(on.episodes) == sum(bool(e.rig and e.rig.get("noise")) for e in suite.episodes) > 0
+    for noisy, quiet in zip(on.episodes, off.episodes, strict=True):
+        assert noisy.rig["noise"] and not quiet.rig["noise"]
+        assert dataclasses.replace(quiet, rig={**quiet.rig, "noise": True}) == noisy
+    done = subprocess.run(
+        [sys.executable, str(script), "lqr", "--suite", "test", "--seconds", "0.5"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    row = [c.strip() for c in done.stdout.splitlines()[-1].split("|")[1:-1]]
+    quiet_ok, noisy_ok, lost, gained, neither = (
+        int(row[1]),
+        int(row[2]),
+        int(row[3].split()[0]),
+        int(row[4]),
+        int(row[5]),
+    )
+    assert row[0] == "lqr" and quiet_ok - lost + gained == noisy_ok
+    assert quiet_ok + gained + neither == len(on.episodes)

@@ -1,0 +1,74 @@
+"""Episodes lost to sensor noise: each noisy episode of a suite run as it is and with the noise off.
+
+    python scripts/noise_losses.py lqr lqr-tuned tsfadsc-tuned --suite test --jobs 2
+
+Issue 22's target: no tuned classical controller loses more than 5 % of the ``test`` suite's rig
+episodes to sensor noise. An episode is **lost to the noise** when the policy balances it with
+the rig's position noise off and fails it with the noise on — the same episode otherwise (ball,
+start, reference, plant, delay, seed), so the count is paired and says what the noise alone
+costs. Episodes the policy fails either way are counted apart. The share is of the suite's
+noisy episodes (the ones the noise can cost anything).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from ballbeam_gym.lab.executors import ProcessExecutor, SerialExecutor
+from ballbeam_gym.lab.runner import evaluate
+from ballbeam_gym.lab.suites import Suite, get_suite
+
+
+def quiet_twin(suite: Suite) -> tuple[Suite, Suite]:
+    """The suite's noisy episodes as they are, and the same episodes with the noise off."""
+    noisy = [e for e in suite.episodes if e.rig and e.rig.get("noise")]
+    on = dataclasses.replace(suite, name=f"{suite.name}-noisy", version=f"{suite.version}-noisy",
+                             episodes=tuple(noisy))  # fmt: skip
+    off = dataclasses.replace(
+        suite, name=f"{suite.name}-noise-off", version=f"{suite.version}-noise-off",
+        episodes=tuple(dataclasses.replace(e, rig={**e.rig, "noise": False}) for e in noisy),  # type: ignore[dict-item]
+    )  # fmt: skip
+    return on, off
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("policy", nargs="+", help="policy specs")
+    parser.add_argument("--suite", default="test")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (1: this process)")
+    parser.add_argument(
+        "--seconds", type=float, default=None, help="cut every episode (a quick look)"
+    )
+    args = parser.parse_args(argv)
+    suite = get_suite(args.suite)
+    if args.seconds is not None:
+        short = tuple(dataclasses.replace(e, seconds=args.seconds) for e in suite.episodes)
+        suite = dataclasses.replace(
+            suite, version=f"{suite.version}-{args.seconds:g}s", episodes=short
+        )
+    on, off = quiet_twin(suite)
+    executor = SerialExecutor() if args.jobs == 1 else ProcessExecutor(args.jobs)
+    try:
+        results = evaluate(args.policy, [on, off], executor=executor)
+    finally:
+        executor.close()
+    n = len(on.episodes)
+    print(f"| {args.suite}: {n} noisy episodes | balanced, noise off | balanced, noise on | lost to "
+          "the noise (share of the noisy episodes) | gained with the noise | failed either way |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for spec in args.policy:
+        quiet = [bool(r.metrics["success"]) for r in results[(spec, off.name)]]
+        noisy = [bool(r.metrics["success"]) for r in results[(spec, on.name)]]
+        lost = sum(q and not z for q, z in zip(quiet, noisy, strict=True))
+        gained = sum(z and not q for q, z in zip(quiet, noisy, strict=True))
+        neither = sum(not q and not z for q, z in zip(quiet, noisy, strict=True))
+        print(f"| {spec} | {sum(quiet)} | {sum(noisy)} | {lost} ({lost / n:.1%}) | {gained} | "
+              f"{neither} |")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
