@@ -101,12 +101,16 @@ def test_the_shipped_files_are_plain_json():
 #: A sample of test episodes: the oracle's closest calls in results of every built-in policy
 #: (ballbeam-compare --suite test, this commit's run): 62 (a rolling ball; the NMPC came within
 #: 0.11 mm of J below it), 117, 147, 203 (where the tuned TSFADSC, sac-rig and LQR came closest)
-#: and 31 (a ball lost by every policy and by the oracle).
-SAMPLE = (31, 62, 117, 147, 203)
+#: and 31 (a ball lost by every policy and by the oracle); 110 and 117 are also where the
+#: controllers re-tuned under protocol v2 beat the oracle (below).
+SAMPLE = (31, 62, 110, 117, 147, 203)
+#: Episodes where a built-in policy does beat the oracle, as docs/leaderboard.md reports ("The
+#: re-tuned controllers expose the oracle's limits"): (spec, episode) -> J below the oracle's (m).
+BEATS_THE_ORACLE = {("dsc-tuned", 117): 0.187e-3, ("tsfadsc-tuned", 110): 0.158e-3}
 
 
 @pytest.mark.skipif("test" not in STORED, reason="no stored oracle results for the test suite")
-@pytest.mark.parametrize("spec", ["tsfadsc-tuned", "sac-rig@0", "lqr"])
+@pytest.mark.parametrize("spec", ["tsfadsc-tuned", "dsc-tuned", "sac-rig@0", "lqr"])
 def test_no_built_in_policy_beats_the_oracle_beyond_noise_on_a_sample(spec):
     from ballbeam_gym.lab.resolve import resolve_policy
     from ballbeam_gym.lab.runner import run_episodes
@@ -119,7 +123,10 @@ def test_no_built_in_policy_beats_the_oracle_beyond_noise_on_a_sample(spec):
     )
     for r, e in zip(results, episodes, strict=True):
         J, J_oracle = episode_cost(r.metrics, e.seconds), stored.J[e.index]
-        if r.metrics["success"]:
+        if (spec, e.index) in BEATS_THE_ORACLE:  # the documented exceptions, as documented
+            assert r.metrics["success"]
+            assert J_oracle - J == pytest.approx(BEATS_THE_ORACLE[spec, e.index], abs=0.005e-3)
+        elif r.metrics["success"]:
             # balanced: at least as costly as the oracle, up to 1 % (or 0.1 mm) of noise
             assert J >= J_oracle - max(0.01 * J_oracle, EPS), (spec, e.index, J, J_oracle)
         # nothing balances an episode the oracle loses (on this sample; on all of test, see docs)
