@@ -16,6 +16,8 @@ import csv
 import sys
 from pathlib import Path
 
+from ballbeam_gym.lab.verdicts import oriented
+
 
 def gains(folders: list[Path]) -> list[str]:
     """The table's Markdown lines."""
@@ -37,14 +39,11 @@ def gains(folders: list[Path]) -> list[str]:
                 default, tuned = (a, b) if b == f"{a}-tuned" else (b, a)
                 tests.setdefault((r["suite"], default, tuned), {})[r["test"]] = r
         for (suite, default, tuned), by_test in tests.items():
-            j, s = by_test["J"], by_test["success"]
-            flip = j["policy_a"] != default
-            jd, jt = (j["b_better"], j["a_better"]) if flip else (j["a_better"], j["b_better"])
-            sd, st = (s["b_better"], s["a_better"]) if flip else (s["a_better"], s["b_better"])
+            j, s = (oriented(by_test[t], default) for t in ("J", "success"))
             lines.append(
-                f"| {suite} | {default} | {tuned} | {jd} / {jt} ({j['episodes']}) | "
-                f"{float(j['p_holm']):.3g} | {sd} / {st} | {float(s['p_holm']):.3g} | "
-                f"{j['verdict']} |"
+                f"| {suite} | {default} | {tuned} | {j['a_better']} / {j['b_better']} "
+                f"({j['episodes']}) | {float(j['p_holm']):.3g} | {s['a_better']} / "
+                f"{s['b_better']} | {float(s['p_holm']):.3g} | {j['verdict']} |"
             )
     return lines
 

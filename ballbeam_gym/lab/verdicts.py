@@ -166,7 +166,7 @@ def suite_verdicts(folder: str | Path) -> list[SuiteVerdict]:
             if not tests:
                 raise ValueError(f"{folder}: pairs.csv has no tests of {a} against {b} on {suite}")
             verdict, winner = tests[0]["verdict"], tests[0]["winner"]
-            tests = tuple(_oriented(r, a) for r in tests)
+            tests = tuple(oriented(r, a) for r in tests)
         first = rows[0]
         out.append(
             SuiteVerdict(
@@ -188,7 +188,7 @@ def _seeds(row: Mapping[str, str]) -> int:
     return int(row.get("seeds") or 1)
 
 
-def _oriented(row: Mapping[str, str], a: str) -> dict[str, str]:
+def oriented(row: Mapping[str, str], a: str) -> dict[str, str]:
     """A pair's row with ``a`` as policy A (swapping the counts and P(A > B) when it was B).
 
     rliable's probability of improvement counts a tie as a half, so P(B > A) = 1 - P(A > B) and
