@@ -11,6 +11,7 @@ from ballbeam_gym.lab.aggregates import (
     performance_profile_figure,
     performance_profiles,
     probability_of_improvement,
+    run_iqms,
 )
 
 #: 3 runs (seeds) x 4 episodes, twelve distinct scores.
@@ -37,6 +38,14 @@ def test_iqm_equals_a_hand_computation():
     assert isinstance(got, Estimate)
     assert got.value == pytest.approx(_hand_iqm(SCORES), abs=1e-15)
     assert got.low <= got.value <= got.high
+
+
+def test_run_iqms_are_each_seeds_own_iqm_by_hand():
+    # per run, 4 episodes: drop the lowest and the highest, average the middle two
+    # run 0: 0.1 | 0.5 0.9 | 1.2; run 1: -0.4 | 0.6 0.7 | 1.0; run 2: 0.2 | 0.3 0.8 | 1.1
+    np.testing.assert_allclose(run_iqms(SCORES), [0.7, 0.65, 0.55], rtol=0, atol=1e-15)
+    assert [_hand_iqm(row) for row in SCORES] == pytest.approx(run_iqms(SCORES).tolist())
+    np.testing.assert_allclose(run_iqms(SCORES[0]), [0.7], atol=1e-15)  # one run, (episodes,)
 
 
 def test_iqm_interval_equals_the_stratified_bootstrap_by_hand():
@@ -140,6 +149,7 @@ def test_performance_profile_figure_is_a_png_with_the_same_bytes_every_time(tmp_
         (lambda: iqm({"p": []}), r"\(episodes,\) or \(runs, episodes\)"),
         (lambda: iqm({"p": ["a"]}), "must be real numbers"),
         (lambda: iqm({"p": SCORES}, reps=0), "reps must be an integer >= 1"),
+        (lambda: run_iqms([[0.1, math.nan]], "p"), "scores of 'p' must be finite"),
         (lambda: iqm({"p": SCORES}, confidence=1.0), r"confidence must be .* in \(0, 1\)"),
         (lambda: iqm({"p": SCORES}, seed=-1), "seed must be an integer"),
         (lambda: probability_of_improvement(SCORES, SCORES[:, :3]), "same episodes"),

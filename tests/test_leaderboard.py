@@ -32,6 +32,13 @@ SUITE = Suite(
 REPS = 200
 
 
+def _hand_iqm(x):
+    """The mean of the middle half of one run's episodes (30: drop 7 at each end)."""
+    values = np.sort(np.asarray(x), axis=None)
+    cut = len(values) // 4
+    return float(np.mean(values[cut : len(values) - cut]))
+
+
 def _run(J, lost=(), tv=0.0, stop=0.0):
     """Results with a tracking cost J (m) per episode; the ``lost`` ones dropped the ball half-way
     and cost 0.2 m more (the rest of the episode at the beam's length)."""
@@ -125,7 +132,14 @@ def test_rows_have_the_documented_columns_and_numbers(board):
     assert (sac["success_low"], sac["success_high"]) == (
         success_interval(29, N)[0], success_interval(30, N)[1]
     )  # fmt: skip
+    # the family's spread over seeds: each seed's own IQM, the lowest and the highest
+    per_seed = [_hand_iqm(run) for run in board.scores["sac"]]
+    assert (sac["iqm_seed_min"], sac["iqm_seed_max"]) == pytest.approx(
+        (min(per_seed), max(per_seed)), abs=1e-12
+    )
+    assert sac["iqm_seed_min"] < sac["iqm_score"] < sac["iqm_seed_max"]
     lqr = rows["lqr"]
+    assert lqr["iqm_seed_min"] is None and lqr["iqm_seed_max"] is None  # one run: no spread
     assert (lqr["family"], lqr["seeds"], lqr["successes"]) == ("", 1, N)
     assert (lqr["success_low"], lqr["success_high"]) == success_interval(N, N)
     assert (lqr["decision_period_ms"], lqr["measurement"], lqr["budget_env_s"]) == (1.0, None, None)

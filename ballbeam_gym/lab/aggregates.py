@@ -13,6 +13,8 @@ controller is one run.
   resampled into itself and a classical controller would get an interval of width 0, as if the
   suite's episodes were all there is; with it the interval says how the aggregate would move on
   another draw of episodes from the same distribution.
+* :func:`run_iqms`: the IQM of each run alone (the same ``aggregate_iqm`` on one row): a family's
+  spread over its seeds (issue 22 reports max - min beside the family's interval).
 * :func:`probability_of_improvement`: the probability that policy X scores above policy Y on an
   episode (``rliable.metrics.probability_of_improvement``: per episode the Mann-Whitney U of X's
   runs against Y's, divided by the number of run pairs; averaged over the episodes), with a 95 %
@@ -59,6 +61,7 @@ __all__ = [
     "performance_profile_figure",
     "performance_profiles",
     "probability_of_improvement",
+    "run_iqms",
     "score_matrix",
     "scored_logs",
 ]
@@ -173,6 +176,25 @@ def iqm(
         low, high = interval[name][:, 0]
         out[name] = Estimate(float(point[name][0]), float(low), float(high))
     return out
+
+
+def run_iqms(scores: ArrayLike, name: str = "scores") -> np.ndarray:
+    """The IQM of each run's scores on its own: a family's spread over its training seeds.
+
+    Args:
+        scores: ``(episodes,)`` for one run, or ``(runs, episodes)``; finite.
+        name: the policy, for messages.
+
+    Returns:
+        ``(runs,)``: per run, rliable's ``aggregate_iqm`` of that run's episodes (the mean of
+        its middle 50 %).
+
+    Raises:
+        ValueError: for scores that are not a finite matrix.
+    """
+    _, metrics = _rliable()
+    x = score_matrix(scores, name)
+    return np.array([float(metrics.aggregate_iqm(row[np.newaxis, :])) for row in x])
 
 
 def _same_episodes(x: np.ndarray, y: np.ndarray, what: str) -> None:

@@ -6,7 +6,9 @@
   information track (``causal`` or ``preview``), the episodes, the successes and the success rate
   with its 95 % Wilson interval (:func:`~ballbeam_gym.lab.stats.success_interval`), the IQM of
   the normalised score with its 95 % stratified-bootstrap interval
-  (:func:`~ballbeam_gym.lab.aggregates.iqm`), the mean and median cost J
+  (:func:`~ballbeam_gym.lab.aggregates.iqm`) and, for a family, the lowest and highest IQM of
+  one seed alone (``iqm_seed_min``, ``iqm_seed_max``: the spread over seeds,
+  :func:`~ballbeam_gym.lab.aggregates.run_iqms`), the mean and median cost J
   (:func:`~ballbeam_gym.lab.cost.episode_cost`), the rank (:mod:`ballbeam_gym.lab.ranking`), the
   design budget in simulated env-seconds (``budget_env_s``), the interface the policy used
   (decision period, measurement ``last`` or ``mean``), the median voltage TV and the mean time
@@ -44,7 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..validation import real
-from .aggregates import REPS, iqm, probability_of_improvement
+from .aggregates import REPS, iqm, probability_of_improvement, run_iqms
 from .cost import EPS, episode_cost, normalised_scores
 from .outputs import write_csv
 from .ranking import ALPHA, DEFAULT_FAMILY, PairTest, pairwise_tests, ranks
@@ -79,7 +81,7 @@ MEASUREMENTS = ("last", "mean", "both")
 LEADERBOARD_COLUMNS = (
     "suite", "suite_version", "track", "rank", "policy", "family", "seeds", "episodes",
     "successes", "success_rate", "success_low", "success_high", "iqm_score", "iqm_low",
-    "iqm_high", "mean_j_m", "median_j_m", "budget_env_s", "decision_period_ms", "measurement",
+    "iqm_high", "iqm_seed_min", "iqm_seed_max", "mean_j_m", "median_j_m", "budget_env_s", "decision_period_ms", "measurement",
     "voltage_tv_median_v_per_s", "time_on_stop_mean_s",
 )  # fmt: skip
 PAIR_COLUMNS = (
@@ -373,12 +375,16 @@ def leaderboard(
         low, high = _success_interval(k, seeds, n)
         tv, stop = _metric(e.runs, "voltage_tv_per_s"), _metric(e.runs, "time_on_stop_s")
         a = aggregate.get(e.policy, none)
+        per_seed = run_iqms(scores[e.policy], e.policy) if scores and seeds > 1 else None
         rows.append({
             "suite": suite.name, "suite_version": suite.version, "track": track,
             "rank": rank[e.policy], "policy": e.policy, "family": e.family, "seeds": seeds,
             "episodes": n, "successes": k, "success_rate": k / (seeds * n),
             "success_low": low, "success_high": high, "iqm_score": a[0], "iqm_low": a[1],
-            "iqm_high": a[2], "mean_j_m": float(J[e.policy].mean()),
+            "iqm_high": a[2],
+            "iqm_seed_min": None if per_seed is None else float(per_seed.min()),
+            "iqm_seed_max": None if per_seed is None else float(per_seed.max()),
+            "mean_j_m": float(J[e.policy].mean()),
             "median_j_m": float(np.median(J[e.policy])), "budget_env_s": e.budget_env_s,
             "decision_period_ms": e.decision_period_ms, "measurement": e.measurement,
             "voltage_tv_median_v_per_s": float(np.median(tv)) if tv.size else None,
@@ -424,7 +430,8 @@ def _legend(family_names: Sequence[str]) -> str:
         f"**Score** = (J_floor - J) / max(J_floor - J_oracle, {EPS * 1e3:g} mm): 0 is the floor "
         "(the default LQR), 1 the oracle. **IQM**: the interquartile mean of the score over "
         "seeds x episodes, with its 95 % stratified-bootstrap interval (rliable; episodes "
-        "resampled too). **Success**: 95 % Wilson interval (continuity-corrected; a family's "
+        "resampled too); **seeds' IQM**: a family's lowest and highest IQM of one seed alone "
+        "(its spread over training seeds). **Success**: 95 % Wilson interval (continuity-corrected; a family's "
         "over its episodes). **P(A > B)**: the probability that A scores above B on an episode, "
         "with its 95 % interval (episodes resampled)."
     )
@@ -447,6 +454,12 @@ def _interval(row: Mapping[str, Any], key: str) -> str:
     if value is None:
         return "-"
     return f"{value:.3f} [{row[f'{key}_low']:.3f}, {row[f'{key}_high']:.3f}]"
+
+
+def _seed_spread(row: Mapping[str, Any]) -> str:
+    """``min–max`` of a family's per-seed IQM, or ``-`` for one run or no score."""
+    low, high = row["iqm_seed_min"], row["iqm_seed_max"]
+    return "-" if low is None else f"{low:.3f}–{high:.3f}"
 
 
 def render_leaderboard(
@@ -475,16 +488,16 @@ def render_leaderboard(
         out += [
             f"## {name} v{version} ({table[0]['episodes']} episodes, {table[0]['track']} track)",
             "",
-            "| rank | policy | seeds | success | IQM score | mean J (mm) | median J (mm) | "
-            "TV median (V/s) | on stops (s) | interface | budget (env s) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
+            "| rank | policy | seeds | success | IQM score | seeds' IQM | mean J (mm) | "
+            "median J (mm) | TV median (V/s) | on stops (s) | interface | budget (env s) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in table:
             budget = "-" if r["budget_env_s"] is None else f"{r['budget_env_s']:.0f}"
             out.append(
                 f"| {r['rank']} | {r['policy']} | {r['seeds']} | {r['success_rate']:.3f} "
                 f"[{r['success_low']:.3f}, {r['success_high']:.3f}] | {_interval(r, 'iqm')} | "
-                f"{_num(r['mean_j_m'], 1e3)} | "
+                f"{_seed_spread(r)} | {_num(r['mean_j_m'], 1e3)} | "
                 f"{_num(r['median_j_m'], 1e3)} | {_num(r['voltage_tv_median_v_per_s'], digits=0)} | "
                 f"{_num(r['time_on_stop_mean_s'], digits=3)} | {_interface(r)} | {budget} |"
             )

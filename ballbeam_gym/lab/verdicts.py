@@ -219,6 +219,10 @@ def _row_text(row: Mapping[str, str]) -> str:
         if iqm not in ("", None)
         else ""
     )
+    if row.get("iqm_seed_min") not in ("", None):  # scorecards before the column have none
+        score += (
+            f", one seed's IQM {float(row['iqm_seed_min']):.3f}–{float(row['iqm_seed_max']):.3f}"
+        )
     return (
         f"`{row['policy']}` ({seeds} seed{'s' if seeds != 1 else ''}, rank {row['rank']}, success "
         f"{float(row['success_rate']):.3f}{score}, mean J {1e3 * float(row['mean_j_m']):.2f} mm)"
