@@ -46,7 +46,9 @@ Every seed must hold its config's quality bar and be at least as good as the see
 the same check (:meth:`~ballbeam_gym.agents.quality.Quality.at_least`), and must have been
 evaluated at least once during training; otherwise nothing is shipped (``--force`` ships a
 seed that fails the bar or the comparison, never one that was not evaluated). The shipped folder
-is checked for writability before training starts.
+is checked for writability before training starts. ``--ship FAMILY --from RUN ...`` ships the
+seeds of finished runs without training (a family trained one seed per run, or shipped after a
+look at its validation): the same checks, the config read from the exports.
 """
 
 from __future__ import annotations
@@ -83,6 +85,7 @@ __all__ = [
     "make_envs",
     "parse_seeds",
     "provenance",
+    "run_exports",
     "ship",
     "train",
     "train_seed",
@@ -772,8 +775,12 @@ def _main(argv: list[str] | None = None) -> int:
         prog="python -m ballbeam_gym.agents.train", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument(
-        "--config", required=True, help=f"a name in agents/configs ({config_names()}) or a path"
+        "--config", default=None, help=f"a name in agents/configs ({config_names()}) or a path"
     )
+    parser.add_argument(
+        "--from", dest="from_runs", nargs="+", default=None, metavar="RUN",
+        help="with --ship: ship the seeds of these finished runs of one config (no training)",
+    )  # fmt: skip
     parser.add_argument("--seeds", default="0", help="seeds: 0-4, 0,2,7 or 3 (default: 0)")
     parser.add_argument("--seed", dest="seeds", help=argparse.SUPPRESS)
     parser.add_argument(
@@ -797,6 +804,10 @@ def _main(argv: list[str] | None = None) -> int:
     parser.add_argument("-v", "--verbose", type=int, default=0)
     add_executor_arguments(parser)
     args = parser.parse_args(argv)
+    if args.from_runs is not None:
+        return _ship_runs(parser, args)
+    if args.config is None:
+        parser.error("--config is required (unless --ship FAMILY --from RUN ...)")
     try:
         cfg = load_config(args.config)
         seeds = parse_seeds(args.seeds)
@@ -848,6 +859,72 @@ def _main(argv: list[str] | None = None) -> int:
             print(str(err), file=sys.stderr)
             return 1
         print(f"shipped as {SHIPPED_DIR / args.ship}/<seed>.npz / .json: {sorted(final)}")
+    return 0
+
+
+def run_exports(runs: Sequence[str | Path]) -> tuple[dict[int, Path], dict[str, Any]]:
+    """The seeds' exports of finished ``ballbeam-train`` runs of one config, and that config.
+
+    Args:
+        runs: results folders that ``ballbeam-train`` completed (each a ``run.json`` with
+            ``"tool": "train"`` and ``"complete": true``, a ``<seed>/policy`` export per seed).
+
+    Returns:
+        ``({seed: export stem}, the config the seeds were trained with)``.
+
+    Raises:
+        ValueError: for a folder that is not a complete training run, a missing export, runs of
+            different configs, or a seed in two runs (naming them).
+    """
+    stems: dict[int, Path] = {}
+    where: dict[int, Path] = {}
+    config: dict[str, Any] | None = None
+    first: Path | None = None
+    for run in map(Path, runs):
+        try:
+            record = json.loads((run / "run.json").read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            record = None
+        if not isinstance(record, dict) or record.get("tool") != "train" or not record.get(
+            "complete"
+        ):
+            raise ValueError(f"{run} is not a finished ballbeam-train run (no complete run.json)")
+        for seed in record.get("seeds", []):
+            stem = run / str(seed) / "policy"
+            if not stem.with_suffix(".json").is_file() or not stem.with_suffix(".npz").is_file():
+                raise ValueError(f"{run}: seed {seed} has no export {stem}.npz/.json")
+            if seed in stems:
+                raise ValueError(f"seed {seed} is in {where[seed]} and in {run}")
+            mine = json.loads(stem.with_suffix(".json").read_text())["config"]
+            if config is None:
+                config, first = mine, run
+            elif mine != config:
+                raise ValueError(
+                    f"{run} was trained with another config than {first}; a family is one config"
+                )
+            stems[seed], where[seed] = stem, run
+    if config is None:
+        raise ValueError(f"no seed in {[str(r) for r in runs]}")
+    return stems, config
+
+
+def _ship_runs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``--ship FAMILY --from RUN ...``: the quality checks and the install, no training."""
+    if not args.ship:
+        parser.error("--from ships finished runs: give --ship FAMILY")
+    if args.config is not None or args.timesteps is not None:
+        parser.error("--from ships finished runs as they were trained: no --config or --timesteps")
+    why = _check_ship_target(args.ship)
+    if why:
+        parser.error(why)
+    try:
+        stems, config = run_exports(args.from_runs)
+        lines = ship(stems, args.ship, config["quality"], force=args.force)
+    except ValueError as err:
+        print(str(err), file=sys.stderr)
+        return 1
+    print("\n".join(lines))
+    print(f"shipped as {SHIPPED_DIR / args.ship}/<seed>.npz / .json: {sorted(stems)}")
     return 0
 
 

@@ -5,7 +5,8 @@
 
 Each ``FAMILY=FOLDER`` names a ``ballbeam-train`` results folder whose seed sub-folders
 (``0/``, ``1/``, ...) hold the trainer's validation log: the cost J of every validation episode at
-every evaluation. The curve is the IQM of J over seeds x episodes at each evaluation, with its
+every evaluation. A family named again adds that folder's seeds (a family trained one seed per
+run: ``sac-rig=runs/sac-rig-v2-0 sac-rig=runs/sac-rig-v2-1 ...``); a seed given twice is refused. The curve is the IQM of J over seeds x episodes at each evaluation, with its
 95 % stratified-bootstrap band (:func:`ballbeam_gym.lab.aggregates.learning_curves`, rliable),
 against the simulated env-seconds of training. Prints the table of the curve too.
 
@@ -70,14 +71,20 @@ def main(argv: list[str] | None = None) -> int:
         "--score", action="store_true", help="the normalised score (stored oracle) instead of J"
     )
     args = parser.parse_args(argv)
-    logs = {}
+    logs: dict[str, list[list[dict]]] = {}
+    seen: dict[str, dict[str, str]] = {}  # per family: seed -> the folder it came from
     for item in args.families:
         name, sep, folder = item.partition("=")
         if not sep or not name:
             parser.error(f"expected FAMILY=FOLDER, got {item!r}")
-        logs[name] = _logs(Path(folder))
-        if args.score:
-            logs[name] = _scored(Path(folder), logs[name])
+        for seed in _seeds(Path(folder)):
+            if seed.name in seen.setdefault(name, {}):
+                parser.error(
+                    f"family {name!r}: seed {seed.name} is in {seen[name][seed.name]} and {folder}"
+                )
+            seen[name][seed.name] = folder
+        found = _logs(Path(folder))
+        logs.setdefault(name, []).extend(_scored(Path(folder), found) if args.score else found)
     key, what = ("score", "the normalised score") if args.score else ("J", "J (mm)")
     scale = 1.0 if args.score else 1e3
     curves = learning_curves(logs, key=key)

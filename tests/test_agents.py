@@ -19,6 +19,7 @@ from ballbeam_gym.agents.train import (
     CONFIG_DIR,
     load_config,
     parse_seeds,
+    run_exports,
     ship,
     train,
     train_seed,
@@ -429,6 +430,50 @@ def test_shipping_refuses_a_worse_agent_and_an_unevaluated_one(tmp_path):
     with pytest.raises(ValueError, match="never evaluated"):
         ship({0: tmp_path / "never" / "policy"}, "sac", "plain", folder=folder, force=True)
     assert {p.name: p.read_bytes() for p in (folder / "sac").iterdir()} == before
+
+
+def _finished_run(folder, seeds, config, complete=True):
+    """A results folder as ``ballbeam-train`` leaves it: run.json and one export per seed."""
+    for seed in seeds:
+        policy = _random_policy(AgentSpec(observation="last", previous_output=False), seed=seed)
+        policy.metadata.update(config=config, evaluations=1, timesteps=1, eval_freq=1)
+        policy.save(folder / str(seed) / "policy")
+    record = {"tool": "train", "complete": complete, "config": config["name"], "seeds": seeds}
+    (folder / "run.json").write_text(json.dumps(record))
+    return folder
+
+
+def test_the_seeds_of_finished_runs_ship_as_one_family(tmp_path):
+    cfg = {"name": "sac", "algo": "sac", "quality": "plain"}
+    a = _finished_run(tmp_path / "a", [0, 1], cfg)
+    b = _finished_run(tmp_path / "b", [2], cfg)
+    stems, config = run_exports([a, b])
+    assert stems == {0: a / "0" / "policy", 1: a / "1" / "policy", 2: b / "2" / "policy"}
+    assert config == cfg
+    other = _finished_run(tmp_path / "other", [3], {**cfg, "quality": "rig"})
+    with pytest.raises(ValueError, match=r"other was trained with another config than .*a"):
+        run_exports([a, other])
+    with pytest.raises(ValueError, match=r"seed 2 is in .*b and in .*b"):
+        run_exports([b, b])
+    half = _finished_run(tmp_path / "half", [4], cfg, complete=False)
+    with pytest.raises(ValueError, match="half is not a finished ballbeam-train run"):
+        run_exports([half])
+    (a / "1" / "policy.npz").unlink()
+    with pytest.raises(ValueError, match=r"seed 1 has no export"):
+        run_exports([a])
+    # the command line: --from needs --ship, refuses --config, ships nothing on a bad run
+    before = sorted(p.name for p in families.SHIPPED_DIR.rglob("*"))
+    for extra, code, message in [
+        ([], 2, "give --ship FAMILY"),
+        (["--ship", "sac", "--config", "sac"], 2, "no --config or --timesteps"),
+        (["--ship", "sac"], 1, "is not a finished ballbeam-train run"),
+    ]:
+        done = subprocess.run(
+            [sys.executable, "-m", "ballbeam_gym.agents.train", "--from", str(half), *extra],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert done.returncode == code and message in done.stderr, done.stderr
+    assert sorted(p.name for p in families.SHIPPED_DIR.rglob("*")) == before
 
 
 @pytest.mark.slow  # 33-52 s each: whole rig episodes of two agents

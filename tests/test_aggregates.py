@@ -215,6 +215,22 @@ def test_the_learning_curve_script_reads_a_training_folder(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "## fam (2 seeds)" in done.stdout and (tmp_path / "lc.png").stat().st_size > 1000
     assert done.stdout.count("\n| ") == 3 + 1  # the header row and one row per evaluation
+    # a family trained one seed per run: the same name again adds that folder's seeds
+    (tmp_path / "one" / "2").mkdir(parents=True)
+    (tmp_path / "one" / "2" / "validation.json").write_text(json.dumps(log))
+    merged = subprocess.run(
+        [sys.executable, "scripts/learning_curves.py", f"fam={tmp_path / 'run'}",
+         f"fam={tmp_path / 'one'}", "--out", str(tmp_path / "lc.png")],
+        cwd=root, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert merged.returncode == 0, merged.stderr
+    assert "## fam (3 seeds)" in merged.stdout
+    twice = subprocess.run(
+        [sys.executable, "scripts/learning_curves.py", f"fam={tmp_path / 'one'}",
+         f"fam={tmp_path / 'one'}", "--out", str(tmp_path / "lc.png")],
+        cwd=root, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert twice.returncode == 2 and "seed 2 is in" in twice.stderr
 
 
 def test_scored_logs_put_each_cost_between_its_episodes_floor_and_oracle():
