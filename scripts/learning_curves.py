@@ -6,8 +6,9 @@
 Each ``FAMILY=FOLDER`` names a ``ballbeam-train`` results folder whose seed sub-folders
 (``0/``, ``1/``, ...) hold the trainer's validation log: the cost J of every validation episode at
 every evaluation. A family named again adds that folder's seeds (a family trained one seed per
-run: ``sac-rig=runs/sac-rig-v2-0 sac-rig=runs/sac-rig-v2-1 ...``); a seed given twice is refused. The curve is the IQM of J over seeds x episodes at each evaluation, with its
-95 % stratified-bootstrap band (:func:`ballbeam_gym.lab.aggregates.learning_curves`, rliable),
+run: ``sac-rig=runs/sac-rig-v2-0 sac-rig=runs/sac-rig-v2-1 ...``); a seed given twice is
+refused. The curve is the IQM of J over seeds x episodes at each evaluation, with its 95 %
+stratified-bootstrap band (:func:`ballbeam_gym.lab.aggregates.learning_curves`, rliable),
 against the simulated env-seconds of training. Prints the table of the curve too.
 
 ``--score`` draws protocol v2's normalised score instead (0: the floor, the default LQR; 1: the
