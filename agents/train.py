@@ -885,8 +885,10 @@ def run_exports(runs: Sequence[str | Path]) -> tuple[dict[int, Path], dict[str, 
             record = json.loads((run / "run.json").read_text())
         except (OSError, UnicodeDecodeError, json.JSONDecodeError):
             record = None
-        if not isinstance(record, dict) or record.get("tool") != "train" or not record.get(
-            "complete"
+        if (
+            not isinstance(record, dict)
+            or record.get("tool") != "train"
+            or not record.get("complete")
         ):
             raise ValueError(f"{run} is not a finished ballbeam-train run (no complete run.json)")
         for seed in record.get("seeds", []):
