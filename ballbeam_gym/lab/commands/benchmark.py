@@ -342,7 +342,8 @@ def suites_section(repeats: int) -> None:
     from ballbeam_gym.lab.suites import get_suite
 
     specs = expand_families(builtin_names())
-    fast = [s for s in specs if s != "nmpc"]
+    slow = [s for s in specs if s.startswith("nmpc")]  # the NMPC and its tuned configuration
+    fast = [s for s in specs if s not in slow]
     n = len(get_suite("test").episodes)
     print(
         f"## The test suite ({n} episodes) for every built-in policy, 2 workers "
@@ -353,10 +354,10 @@ def suites_section(repeats: int) -> None:
     print("|---|---|")
     total = suite_wall_time(fast, "test")
     print(f"| {' '.join(fast)} | {total:.0f} |")
-    if "nmpc" in specs:
-        t = suite_wall_time(["nmpc"], "test")
+    for spec in slow:
+        t = suite_wall_time([spec], "test")
         total += t
-        print(f"| nmpc | {t:.0f} |")
+        print(f"| {spec} | {t:.0f} |")
     print(f"| all built-in policies | {total:.0f} |")
     print("| the oracle | stored (ballbeam_gym/lab/oracle_results/test.json) |")
     print()
