@@ -116,6 +116,26 @@ def test_replace_earlier_takes_a_label_from_the_last_folder_and_says_so(tmp_path
     assert record["replaced"] == {"lqr-tuned": str(tmp_path / "b")}
 
 
+def test_exclude_leaves_a_row_out_by_label_or_family_and_says_so(tmp_path):
+    fam = {"family": "ppo"}
+    _folder(tmp_path / "a", [("lqr", {}, 0.01, 0), ("smc", {}, 0.05, 1), ("ppo@0", fam, 0.02, 2),
+                             ("ppo@1", fam, 0.02, 3)])  # fmt: skip
+    done = _run(tmp_path / "a", "--out", tmp_path / "lb", "--no-figures", "--exclude", "smc", "ppo")
+    assert done.returncode == 0, done.stderr
+    with (tmp_path / "lb" / "scorecard.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert [r["policy"] for r in table] == ["lqr"]  # smc by its label, ppo@0/1 by their family
+    with (tmp_path / "lb" / "pairs.csv").open() as f:
+        assert list(csv.DictReader(f)) == []
+    assert "Left out: `smc`, `ppo`." in (tmp_path / "lb" / "scorecard.md").read_text()
+    assert json.loads((tmp_path / "lb" / "run.json").read_text())["excluded"] == ["smc", "ppo"]
+    bad = _run(tmp_path / "a", "--out", tmp_path / "lb2", "--exclude", "sac")
+    assert bad.returncode == 2 and "--exclude sac: no such row; the rows are ['lqr', 'ppo', 'smc']" in (
+        bad.stderr
+    )  # fmt: skip
+    assert not (tmp_path / "lb2").exists()
+
+
 def test_the_smoothness_script_compares_each_seed_on_shared_episodes(tmp_path):
     from ballbeam_gym.lab.suites import get_suite
 

@@ -9,7 +9,8 @@ fingerprints and the policies' specs and provenance. The folders must have run t
 of a suite (checked against the registered suite and its fingerprint); a policy label may appear
 in one folder only, unless ``--replace-earlier`` is given: then a label's run is taken from the
 last folder that has it (a controller re-tuned, or an agent retrained, after the first
-comparison), and the table's header says which runs were replaced. The table is the one
+comparison), and the table's header says which runs were replaced. ``--exclude LABEL ...`` leaves
+rows out (a policy's label, or a family's name for all its seeds), named in the header too. The table is the one
 ``ballbeam-compare`` writes (:mod:`..leaderboard`): the tests of a pair depend on the pair's
 episodes only, so a policy's rank against another does not depend on which run it came from.
 
@@ -137,6 +138,10 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="a label in several folders is taken from the last of them (default: refused)",
     )
+    parser.add_argument(
+        "--exclude", nargs="+", default=[], metavar="LABEL",
+        help="leave these rows out (a policy's label or a family's name), named in the header",
+    )  # fmt: skip
     add_output_arguments(parser, "leaderboard")
     args = parser.parse_args(argv)
     sources = []
@@ -159,11 +164,31 @@ def main(argv: list[str] | None = None) -> int:
                     )
                 replaced.setdefault(label, []).append(owner[label])
             owner[label] = folder
+    rows_of: dict[str, str] = {}  # label -> the row it joins (its family's, or its own)
+    for folder, record, _ in sources:
+        for policy in record["policies"]:
+            if owner[policy["label"]] == folder:
+                family = family_of(policy["label"], (policy.get("provenance") or {}).get("family"))
+                rows_of[policy["label"]] = family or policy["label"]
+    unknown = [x for x in args.exclude if x not in rows_of and x not in rows_of.values()]
+    if unknown:
+        parser.error(
+            f"--exclude {' '.join(unknown)}: no such row; the rows are "
+            f"{sorted(set(rows_of.values()))}"
+        )
+    excluded = set(args.exclude)
+    for label, row in rows_of.items():
+        if label in excluded or row in excluded:
+            del owner[label]  # no folder owns it: its runs are left out
+            replaced.pop(label, None)
     sources = [
         (
             folder,
-            {**record, "policies": [p for p in record["policies"] if owner[p["label"]] == folder]},
-            {k: v for k, v in results.items() if owner[k[0]] == folder},
+            {
+                **record,
+                "policies": [p for p in record["policies"] if owner.get(p["label"]) == folder],
+            },
+            {k: v for k, v in results.items() if owner.get(k[0]) == folder},
         )
         for folder, record, results in sources
     ]
@@ -204,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 + "."
             )
+        if excluded:
+            header += " Left out: " + ", ".join(f"`{x}`" for x in args.exclude) + "."
         write_leaderboard(rows, pairs, out, header)
         if not args.no_figures:
             write_profiles(boards, out / "figures")
@@ -212,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
                 "command": command_line(argv, "ballbeam-leaderboard"),
                 "sources": [str(f) for f in args.folders],
                 "replaced": {label: str(owner[label]) for label in replaced},
+                "excluded": list(args.exclude),
                 "suites": {n: suites[n] for n in names},
             }
         )
