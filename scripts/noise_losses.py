@@ -8,13 +8,22 @@ the rig's position noise off and fails it with the noise on — the same episode
 start, reference, plant, delay, seed), so the count is paired and says what the noise alone
 costs. Episodes the policy fails either way are counted apart. The share is of the suite's
 noisy episodes (the ones the noise can cost anything).
+
+``--noisy-from FOLDER`` takes the noisy episodes' outcomes from a ``ballbeam-compare`` folder
+that ran the same suite version (its ``run.json`` fingerprint is checked, so a ``--seconds``
+run matches a ``ballbeam-compare --seconds`` one; the policy's label there must be its spec
+here) and runs only the noise-off twins: half the work, for the NMPC an
+hour of CPU less.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import dataclasses
+import json
 import sys
+from pathlib import Path
 
 from ballbeam_gym.lab.executors import ProcessExecutor, SerialExecutor
 from ballbeam_gym.lab.runner import evaluate
@@ -33,6 +42,27 @@ def quiet_twin(suite: Suite) -> tuple[Suite, Suite]:
     return on, off
 
 
+def recorded_successes(folder: Path, suite: Suite, specs: list[str]) -> dict[str, dict[int, bool]]:
+    """Per spec, the success of each episode of ``suite`` in a comparison folder.
+
+    Raises:
+        SystemExit: for a folder that did not run this suite version or lacks a spec.
+    """
+    record = json.loads((folder / "run.json").read_text())
+    ran = record.get("suites", {}).get(suite.name, {})
+    if ran.get("fingerprint") != suite.fingerprint():
+        raise SystemExit(f"{folder} did not run suite {suite.name!r} version {suite.version!r}")
+    out: dict[str, dict[int, bool]] = {spec: {} for spec in specs}
+    with (folder / "episodes.csv").open() as f:
+        for row in csv.DictReader(f):
+            if row["suite"] == suite.name and row["policy"] in out:
+                out[row["policy"]][int(row["episode"])] = row["success"] == "True"
+    missing = [spec for spec, done in out.items() if len(done) != len(suite.episodes)]
+    if missing:
+        raise SystemExit(f"{folder} has not every {suite.name} episode of {missing}")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -42,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--seconds", type=float, default=None, help="cut every episode (a quick look)"
     )
+    parser.add_argument(
+        "--noisy-from", type=Path, default=None, metavar="FOLDER",
+        help="the noisy episodes' outcomes from this ballbeam-compare folder (run only the twins)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     suite = get_suite(args.suite)
     if args.seconds is not None:
@@ -49,10 +83,11 @@ def main(argv: list[str] | None = None) -> int:
         suite = dataclasses.replace(
             suite, version=f"{suite.version}-{args.seconds:g}s", episodes=short
         )
+    recorded = recorded_successes(args.noisy_from, suite, args.policy) if args.noisy_from else None
     on, off = quiet_twin(suite)
     executor = SerialExecutor() if args.jobs == 1 else ProcessExecutor(args.jobs)
     try:
-        results = evaluate(args.policy, [on, off], executor=executor)
+        results = evaluate(args.policy, [off] if recorded else [on, off], executor=executor)
     finally:
         executor.close()
     n = len(on.episodes)
@@ -61,7 +96,11 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|")
     for spec in args.policy:
         quiet = [bool(r.metrics["success"]) for r in results[(spec, off.name)]]
-        noisy = [bool(r.metrics["success"]) for r in results[(spec, on.name)]]
+        noisy = (
+            [recorded[spec][r.index] for r in results[(spec, off.name)]]
+            if recorded
+            else [bool(r.metrics["success"]) for r in results[(spec, on.name)]]
+        )
         lost = sum(q and not z for q, z in zip(quiet, noisy, strict=True))
         gained = sum(z and not q for q, z in zip(quiet, noisy, strict=True))
         neither = sum(not q and not z for q, z in zip(quiet, noisy, strict=True))

@@ -277,7 +277,7 @@ def test_the_noise_losses_script_pairs_each_noisy_episode_with_its_quiet_twin(tm
         assert noisy.rig["noise"] and not quiet.rig["noise"]
         assert dataclasses.replace(quiet, rig={**quiet.rig, "noise": True}) == noisy
     done = subprocess.run(
-        [sys.executable, str(script), "lqr", "--suite", "test", "--seconds", "0.5"],
+        [sys.executable, str(script), "lqr", "--suite", "test", "--seconds", "3"],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
@@ -290,4 +290,35 @@ def test_the_noise_losses_script_pairs_each_noisy_episode_with_its_quiet_twin(tm
         int(row[5]),
     )
     assert row[0] == "lqr" and quiet_ok - lost + gained == noisy_ok
+    assert noisy_ok > 0  # 3 s episodes: some balance (the counts below are not all zero)
     assert quiet_ok + gained + neither == len(on.episodes)
+    # the noisy episodes' outcomes read from a comparison of the same suite version: same table
+    compared = subprocess.run(
+        [sys.executable, "-m", "ballbeam_gym.lab", "compare", "--suite", "test", "--policy", "lqr",
+         "--seconds", "3", "--out", str(tmp_path / "c"), "--no-figures", "--no-timing"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert compared.returncode == 0, compared.stderr
+    reused = subprocess.run(
+        [sys.executable, str(script), "lqr", "--suite", "test", "--seconds", "3",
+         "--noisy-from", str(tmp_path / "c")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert reused.returncode == 0, reused.stderr
+    assert reused.stdout.splitlines()[-1] == done.stdout.splitlines()[-1]
+    other = subprocess.run(
+        [sys.executable, str(script), "lqr", "--suite", "test", "--seconds", "2",
+         "--noisy-from", str(tmp_path / "c")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert other.returncode == 1 and "did not run suite 'test' version '2-2s'" in other.stderr
+    # and the outcomes are the folder's: every episode failed there, none balanced noisy here
+    table = (tmp_path / "c" / "episodes.csv").read_text()
+    (tmp_path / "c" / "episodes.csv").write_text(table.replace(",True,", ",False,"))
+    failed = subprocess.run(
+        [sys.executable, str(script), "lqr", "--suite", "test", "--seconds", "3",
+         "--noisy-from", str(tmp_path / "c")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    cells = [c.strip() for c in failed.stdout.splitlines()[-1].split("|")[1:-1]]
+    assert cells[1] == row[1] and cells[2] == "0" and int(cells[3].split()[0]) == quiet_ok
