@@ -106,11 +106,19 @@ def test_the_shipped_files_are_plain_json():
 SAMPLE = (31, 62, 110, 117, 147, 203)
 #: Episodes where a built-in policy does beat the oracle, as docs/leaderboard.md reports ("The
 #: re-tuned controllers expose the oracle's limits"): (spec, episode) -> J below the oracle's (m).
-BEATS_THE_ORACLE = {("dsc-tuned", 117): 0.187e-3, ("tsfadsc-tuned", 110): 0.158e-3}
+#: The NMPC re-tuned under protocol v2 beats it on 133 of the 240 (the oracle keeps the default
+#: NMPC's weights, which the tuning showed are not the best for J): on this sample 110, 117, 203.
+BEATS_THE_ORACLE = {
+    ("dsc-tuned", 117): 0.187e-3,
+    ("tsfadsc-tuned", 110): 0.158e-3,
+    ("nmpc-tuned", 110): 0.291e-3,
+    ("nmpc-tuned", 117): 0.230e-3,
+    ("nmpc-tuned", 203): 0.132e-3,
+}
 
 
 @pytest.mark.skipif("test" not in STORED, reason="no stored oracle results for the test suite")
-@pytest.mark.parametrize("spec", ["tsfadsc-tuned", "dsc-tuned", "sac-rig@0", "lqr"])
+@pytest.mark.parametrize("spec", ["tsfadsc-tuned", "dsc-tuned", "sac-rig@0", "lqr", "nmpc-tuned"])
 def test_no_built_in_policy_beats_the_oracle_beyond_noise_on_a_sample(spec):
     from ballbeam_gym.lab.resolve import resolve_policy
     from ballbeam_gym.lab.runner import run_episodes
