@@ -26,6 +26,16 @@ ROOT = Path(__file__).resolve().parents[1]
 STOP_WITHIN = 15.0
 
 
+def _as_in_a_terminal() -> None:
+    """The child's Ctrl-C as in a terminal's foreground: SIGINT not ignored.
+
+    A shell starts a background job (``cmd &``, ``nohup``) with SIGINT ignored, and a process that
+    starts with SIGINT ignored keeps it ignored (Python then installs no KeyboardInterrupt): a
+    test run from such a job would send Ctrl-C to a command that cannot receive it.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args: list[str], cwd: Path) -> subprocess.Popen[str]:
     env = {
         **os.environ,
@@ -34,6 +44,7 @@ def _start(args: list[str], cwd: Path) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "ballbeam_gym.lab", *args], cwd=cwd, env=env, text=True,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+        preexec_fn=_as_in_a_terminal,
     )  # fmt: skip
 
 
