@@ -134,6 +134,9 @@ def test_exclude_leaves_a_row_out_by_label_or_family_and_says_so(tmp_path):
         bad.stderr
     )  # fmt: skip
     assert not (tmp_path / "lb2").exists()
+    empty = _run(tmp_path / "a", "--out", tmp_path / "lb3", "--exclude", "lqr", "smc", "ppo")
+    assert empty.returncode == 2 and "leaves no row" in empty.stderr
+    assert not (tmp_path / "lb3").exists()
 
 
 def test_the_smoothness_script_compares_each_seed_on_shared_episodes(tmp_path):

@@ -9,9 +9,9 @@ fingerprints and the policies' specs and provenance. The folders must have run t
 of a suite (checked against the registered suite and its fingerprint); a policy label may appear
 in one folder only, unless ``--replace-earlier`` is given: then a label's run is taken from the
 last folder that has it (a controller re-tuned, or an agent retrained, after the first
-comparison), and the table's header says which runs were replaced. ``--exclude LABEL ...`` leaves
-rows out (a policy's label, or a family's name for all its seeds), named in the header too. The table is the one
-``ballbeam-compare`` writes (:mod:`..leaderboard`): the tests of a pair depend on the pair's
+comparison), and the table's header says which runs were replaced. ``--exclude LABEL ...``
+leaves rows out (a policy's label, or a family's name for all its seeds), named in the header
+too. The table is the one ``ballbeam-compare`` writes (:mod:`..leaderboard`): the tests of a pair depend on the pair's
 episodes only, so a policy's rank against another does not depend on which run it came from.
 
 The metrics come from the CSV's six significant digits, so J can differ from the comparison's in
@@ -181,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
         if label in excluded or row in excluded:
             del owner[label]  # no folder owns it: its runs are left out
             replaced.pop(label, None)
+    if not owner:
+        parser.error(f"--exclude {' '.join(args.exclude)} leaves no row")
     sources = [
         (
             folder,
@@ -214,7 +216,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"suite {name!r}: the folders ran version {suites[name]['version']!r}, not the "
                 f"registered version {suite.version!r} (a --seconds run cannot be ranked here)"
             )
-        boards[name] = suite_board(_entries(sources, name), suite)
+        entries = _entries(sources, name)
+        if not entries:
+            parser.error(f"suite {name!r}: no row is left after --exclude {' '.join(args.exclude)}")
+        boards[name] = suite_board(entries, suite)
     with folder_out as out:
         rows = [r for b in boards.values() for r in b.rows]
         pairs = [p for b in boards.values() for p in b.pairs]
