@@ -851,14 +851,18 @@ def _main(argv: list[str] | None = None) -> int:
         final = {s: Path(args.out) / str(s) / "policy" for s in stems}
     print("\n".join(lines))
     print(f"exported {', '.join(f'{p}.npz/.json' for p in final.values())}")
-    if args.ship:
-        try:
-            for line in ship(final, args.ship, cfg["quality"], force=args.force):
-                print(line)
-        except ValueError as err:
-            print(str(err), file=sys.stderr)
-            return 1
-        print(f"shipped as {SHIPPED_DIR / args.ship}/<seed>.npz / .json: {sorted(final)}")
+    return _ship_and_report(final, args.ship, cfg["quality"], args.force) if args.ship else 0
+
+
+def _ship_and_report(stems: dict[int, Path], family: str, bar: str, force: bool) -> int:
+    """:func:`ship` with the command's output: each seed's verdict, or why nothing shipped (1)."""
+    try:
+        lines = ship(stems, family, bar, force=force)
+    except ValueError as err:
+        print(str(err), file=sys.stderr)
+        return 1
+    print("\n".join(lines))
+    print(f"shipped as {SHIPPED_DIR / family}/<seed>.npz / .json: {sorted(stems)}")
     return 0
 
 
@@ -921,13 +925,10 @@ def _ship_runs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int
         parser.error(why)
     try:
         stems, config = run_exports(args.from_runs)
-        lines = ship(stems, args.ship, config["quality"], force=args.force)
     except ValueError as err:
         print(str(err), file=sys.stderr)
         return 1
-    print("\n".join(lines))
-    print(f"shipped as {SHIPPED_DIR / args.ship}/<seed>.npz / .json: {sorted(stems)}")
-    return 0
+    return _ship_and_report(stems, args.ship, config["quality"], args.force)
 
 
 if __name__ == "__main__":

@@ -19,12 +19,11 @@ hour of CPU less.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
+from ballbeam_gym.lab.commands.leaderboard import read_run
 from ballbeam_gym.lab.executors import ProcessExecutor, SerialExecutor
 from ballbeam_gym.lab.runner import evaluate
 from ballbeam_gym.lab.suites import Suite, get_suite
@@ -46,17 +45,19 @@ def recorded_successes(folder: Path, suite: Suite, specs: list[str]) -> dict[str
     """Per spec, the success of each episode of ``suite`` in a comparison folder.
 
     Raises:
-        SystemExit: for a folder that did not run this suite version or lacks a spec.
+        SystemExit: for a folder that is not a comparison, did not run this suite version or
+            lacks a spec's episodes.
     """
-    record = json.loads((folder / "run.json").read_text())
-    ran = record.get("suites", {}).get(suite.name, {})
-    if ran.get("fingerprint") != suite.fingerprint():
+    try:
+        record, results = read_run(folder)
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
+    if record["suites"].get(suite.name, {}).get("fingerprint") != suite.fingerprint():
         raise SystemExit(f"{folder} did not run suite {suite.name!r} version {suite.version!r}")
-    out: dict[str, dict[int, bool]] = {spec: {} for spec in specs}
-    with (folder / "episodes.csv").open() as f:
-        for row in csv.DictReader(f):
-            if row["suite"] == suite.name and row["policy"] in out:
-                out[row["policy"]][int(row["episode"])] = row["success"] == "True"
+    out = {
+        spec: {r.index: bool(r.metrics["success"]) for r in results.get((spec, suite.name), [])}
+        for spec in specs
+    }
     missing = [spec for spec, done in out.items() if len(done) != len(suite.episodes)]
     if missing:
         raise SystemExit(f"{folder} has not every {suite.name} episode of {missing}")

@@ -81,8 +81,8 @@ MEASUREMENTS = ("last", "mean", "both")
 LEADERBOARD_COLUMNS = (
     "suite", "suite_version", "track", "rank", "policy", "family", "seeds", "episodes",
     "successes", "success_rate", "success_low", "success_high", "iqm_score", "iqm_low",
-    "iqm_high", "iqm_seed_min", "iqm_seed_max", "mean_j_m", "median_j_m", "budget_env_s", "decision_period_ms", "measurement",
-    "voltage_tv_median_v_per_s", "time_on_stop_mean_s",
+    "iqm_high", "iqm_seed_min", "iqm_seed_max", "mean_j_m", "median_j_m", "budget_env_s",
+    "decision_period_ms", "measurement", "voltage_tv_median_v_per_s", "time_on_stop_mean_s",
 )  # fmt: skip
 PAIR_COLUMNS = (
     "suite", "suite_version", "policy_a", "policy_b", "test", "metric", "episodes", "a_better",
@@ -431,8 +431,8 @@ def _legend(family_names: Sequence[str]) -> str:
         "(the default LQR), 1 the oracle. **IQM**: the interquartile mean of the score over "
         "seeds x episodes, with its 95 % stratified-bootstrap interval (rliable; episodes "
         "resampled too); **seeds' IQM**: a family's lowest and highest IQM of one seed alone "
-        "(its spread over training seeds). **Success**: 95 % Wilson interval (continuity-corrected; a family's "
-        "over its episodes). **P(A > B)**: the probability that A scores above B on an episode, "
+        "(its spread over training seeds). **Success**: 95 % Wilson interval "
+        "(continuity-corrected; a family's over its episodes). **P(A > B)**: the probability that A scores above B on an episode, "
         "with its 95 % interval (episodes resampled)."
     )
 

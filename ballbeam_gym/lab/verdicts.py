@@ -32,6 +32,7 @@ __all__ = [
     "CLASSICAL_KINDS",
     "MIN_SEEDS",
     "SuiteVerdict",
+    "oriented",
     "policy_kinds",
     "render_verdicts",
     "suite_verdicts",

@@ -85,6 +85,11 @@ def read_run(folder: Path) -> tuple[dict[str, Any], dict[tuple[str, str], list[E
     return record, results
 
 
+def _family(policy: dict[str, Any]) -> str:
+    """The family a run record's policy belongs to (``ppo@3``: ``ppo``), or ``""``."""
+    return family_of(policy["label"], (policy.get("provenance") or {}).get("family")) or ""
+
+
 def _entries(
     sources: list[tuple[Path, dict[str, Any], dict[tuple[str, str], list[EpisodeResult]]]],
     suite: str,
@@ -102,7 +107,7 @@ def _entries(
             if label in owner:
                 raise ValueError(f"policy {label!r} is in both {owner[label]} and {folder}")
             owner[label] = folder
-            key = family_of(label, (policy.get("provenance") or {}).get("family")) or label
+            key = _family(policy) or label
             groups.setdefault(key, []).append((policy, results[(label, suite)]))
     entries = []
     for key, members in groups.items():
@@ -116,8 +121,7 @@ def _entries(
             Entry(
                 policy=key,
                 runs=[r for _, r in members],
-                family=family_of(first["label"], (first.get("provenance") or {}).get("family"))
-                or "",
+                family=_family(first),
                 budget_env_s=None if None in budgets else float(sum(budgets)),  # type: ignore[arg-type]
                 decision_period_ms=period,
                 measurement=measurement,
@@ -168,8 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     for folder, record, _ in sources:
         for policy in record["policies"]:
             if owner[policy["label"]] == folder:
-                family = family_of(policy["label"], (policy.get("provenance") or {}).get("family"))
-                rows_of[policy["label"]] = family or policy["label"]
+                rows_of[policy["label"]] = _family(policy) or policy["label"]
     unknown = [x for x in args.exclude if x not in rows_of and x not in rows_of.values()]
     if unknown:
         parser.error(
