@@ -13,7 +13,7 @@ from ballbeam_gym.dynamics import (
 )
 from ballbeam_gym.params import BallBeamParams
 from ballbeam_gym.space import Dimension
-from ballbeam_gym.validation import real
+from ballbeam_gym.validation import flag, real
 
 from .base import Controller, next_initialised
 
@@ -51,13 +51,32 @@ class SMC(Controller):
     far below the 1 kHz sampling rate. p = 2 rad/s is too slow to catch the ball of case 2 before
     it leaves the beam.
 
+    **Integral action** (``integral=True``, this project's addition; the paper's comparison
+    controller has none). The model-based terms of the equivalent control (``x1 x4^2`` in x2',
+    the beam row's ``x2 x4``) are even in the measured rates, so the rig's noisy rate estimates
+    rectify into a constant push: a steady offset that the surface above, with no integral of e,
+    keeps (the tuned SMC, held quiet within 0.14 mm, ends 5.4 mm off (median) with the noise on
+    ``validation``'s noisy episodes, whatever the boundary layer: ``scripts/noise_losses.py``,
+    docs/benchmark.md). The integral surface adds ``z = ∫ e dt``:
+
+    ``s = x4 + gamma1 (x3 - x3_ref) + gamma2 (x2 - ẏ_d) + gamma3 e + gamma0 z``, whose sliding
+    dynamics ``lambda^4 + gamma1 lambda^3 - a gamma2 lambda^2 - a gamma3 lambda - a gamma0`` has
+    its four roots at ``-p``: ``gamma1 = 4p``, ``gamma2 = -6p^2/a``, ``gamma3 = -4p^3/a``,
+    ``gamma0 = -p^4/a``; the equivalent control gains ``- gamma0 e``. Anti-windup: z is clamped
+    to ``|gamma0 z| <= |gamma3| integral_band`` (it cancels an offset up to ``integral_band``) and
+    its term leaves the equivalent control while clamped, so a ball far from y_d (a start, a
+    pulse) does not wind it up.
+
     Args:
         params: the parameters the controller designs with (default: Table I).
         dt: control period (s).
-        pole: the sliding dynamics' triple pole p (rad/s), > 0.
+        pole: the sliding dynamics' triple pole p (rad/s), > 0 (a quadruple one with
+            ``integral``).
         k: linear reaching gain (1/s), > 0.
         eta: switching gain (rad/s^2), > 0.
         phi: boundary layer of the saturation (rad/s), > 0.
+        integral: the integral surface (a bool; default False, the design above it).
+        integral_band: with ``integral``, the largest offset the integral cancels (m), > 0.
 
     Search space (``search_space``, for ``scripts/tune.py``): the sliding poles p in [1.5, 8]
     rad/s, the reaching gains k in [2, 100] 1/s and eta in [0.1, 20] rad/s^2, the boundary layer
@@ -68,7 +87,8 @@ class SMC(Controller):
         >>> u, state = SMC(dt=0.001).predict([0.38, 0.0, 0.0, 0.0, 0.2])
     """
 
-    state_fields: ClassVar[tuple[str, ...]] = ("initialised", "s", "yd_prev", "yd_rate")
+    #: ``z`` is the tracking error's integral (m s), 0 without ``integral``.
+    state_fields: ClassVar[tuple[str, ...]] = ("initialised", "s", "yd_prev", "yd_rate", "z")
     search_space: ClassVar[tuple[Dimension, ...]] = (
         Dimension("pole", 1.5, 8.0),
         Dimension("k", 2.0, 100.0, log=True),
@@ -84,29 +104,48 @@ class SMC(Controller):
         k: float = 20.0,
         eta: float = 2.0,
         phi: float = 0.01,
+        integral: bool = False,
+        integral_band: float = 0.02,
     ) -> None:
         super().__init__(params, dt)
         self.pole = real(pole, "SMC pole", low=0.0, low_open=True, unit="rad/s")
         self.k = real(k, "SMC k", low=0.0, low_open=True, unit="1/s")
         self.eta = real(eta, "SMC eta", low=0.0, low_open=True, unit="rad/s^2")
         self.phi = real(phi, "SMC phi", low=0.0, low_open=True, unit="rad/s")
+        self.integral = flag(integral, "SMC integral")
+        self.integral_band = real(
+            integral_band, "SMC integral_band", low=0.0, low_open=True, unit="m"
+        )
         a = self.c.A * self.c.g
         p = self.pole
-        self.gamma = (3.0 * p, -3.0 * p * p / a, -(p**3) / a)
+        if self.integral:
+            self.gamma = (4.0 * p, -6.0 * p * p / a, -4.0 * p**3 / a)
+            #: The integral's gain gamma0 (1/s^3) and z's clamp (m s).
+            self.gamma0 = -(p**4) / a
+            self.z_max = self.integral_band * abs(self.gamma[2] / self.gamma0)
+        else:
+            self.gamma = (3.0 * p, -3.0 * p * p / a, -(p**3) / a)
+            self.gamma0 = 0.0
+            self.z_max = 0.0
 
     def _law(
         self, x1: Any, x2: Any, x3: Any, x4: Any, y_d: Any, yd_dot: Any, yd_ddot: Any,
-        initialised: Any, s_prev: Any, yd_prev: Any, yd_rate: Any,
+        initialised: Any, s_prev: Any, yd_prev: Any, yd_rate: Any, z: Any,
     ) -> tuple[Any, ...]:  # fmt: skip
         """See :meth:`Controller._law`."""
         c = self.c
         g1, g2, g3 = self.gamma
+        e = x1 - y_d
+        # z = ∫ e dt from this sample's e (0 on an episode's first), clamped; 0 without integral
+        z = xp.where(initialised > 0.5, xp.clip(z + e * self.dt, -self.z_max, self.z_max), 0.0)
+        z_rate = xp.where(abs(z) >= self.z_max, 0.0, e)  # z's rate while it is not clamped
         x3_ref = -yd_ddot / (c.A * c.g)  # the angle that accelerates the ball as y_d, as LQR's
         x3c = xp.clip(x3, -self.params.x3_stop, self.params.x3_stop)
-        s = x4 + g1 * (x3 - x3_ref) + g2 * (x2 - yd_dot) + g3 * (x1 - y_d)
+        s = x4 + g1 * (x3 - x3_ref) + g2 * (x2 - yd_dot) + g3 * e + self.gamma0 * z
         x2_dot = ball_acceleration(x1, x3c, x4, 0.0, c)
         f4 = beam_acceleration_nominal(x1, x2, x3c, x4, 0.0, c)
         g4 = inverse_inertia(x1, c) * c.C * xp.cos(x3c) * lever_cos_theta(x3c, c)
         v = -self.k * s - self.eta * xp.clip(s / self.phi, -1.0, 1.0)
-        u = (v - g1 * x4 - g2 * (x2_dot - yd_ddot) - g3 * (x2 - yd_dot) - f4) / g4
-        return u, next_initialised(initialised), s, y_d, yd_dot
+        u = (v - g1 * x4 - g2 * (x2_dot - yd_ddot) - g3 * (x2 - yd_dot) - self.gamma0 * z_rate
+             - f4) / g4  # fmt: skip
+        return u, next_initialised(initialised), s, y_d, yd_dot, z

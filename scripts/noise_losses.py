@@ -7,7 +7,15 @@ episodes to sensor noise. An episode is **lost to the noise** when the policy ba
 the rig's position noise off and fails it with the noise on — the same episode otherwise (ball,
 start, reference, plant, delay, seed), so the count is paired and says what the noise alone
 costs. Episodes the policy fails either way are counted apart. The share is of the suite's
-noisy episodes (the ones the noise can cost anything).
+noisy episodes (the ones the noise can cost anything). The last column is the median
+steady-state error (mean |y - y_d| over the episode's last quarter, ``steady_state_error_m``) of
+the episodes it balances quiet, with the noise off and on: a ball kept but off the band shows
+there as an offset.
+
+Settings are specs like any other (``smc-tuned:phi=0.1``), so a gain's share in the loss is a
+run on ``validation``, where design questions are asked::
+
+    python scripts/noise_losses.py smc-tuned smc-tuned:phi=0.1 smc-tuned:pole=5 --suite validation
 
 ``--noisy-from FOLDER`` takes the noisy episodes' outcomes from a ``ballbeam-compare`` folder
 that ran the same suite version (its ``run.json`` fingerprint is checked, so a ``--seconds``
@@ -22,6 +30,8 @@ import argparse
 import dataclasses
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from ballbeam_gym.lab.commands.leaderboard import read_run
 from ballbeam_gym.lab.executors import ProcessExecutor, SerialExecutor
@@ -41,8 +51,10 @@ def quiet_twin(suite: Suite) -> tuple[Suite, Suite]:
     return on, off
 
 
-def recorded_successes(folder: Path, suite: Suite, specs: list[str]) -> dict[str, dict[int, bool]]:
-    """Per spec, the success of each episode of ``suite`` in a comparison folder.
+def recorded_outcomes(
+    folder: Path, suite: Suite, specs: list[str]
+) -> dict[str, dict[int, tuple[bool, float]]]:
+    """Per spec, the success and steady-state error (m) of each episode of ``suite`` in a folder.
 
     Raises:
         SystemExit: for a folder that is not a comparison, did not run this suite version or
@@ -55,13 +67,21 @@ def recorded_successes(folder: Path, suite: Suite, specs: list[str]) -> dict[str
     if record["suites"].get(suite.name, {}).get("fingerprint") != suite.fingerprint():
         raise SystemExit(f"{folder} did not run suite {suite.name!r} version {suite.version!r}")
     out = {
-        spec: {r.index: bool(r.metrics["success"]) for r in results.get((spec, suite.name), [])}
+        spec: {r.index: _outcome(r.metrics) for r in results.get((spec, suite.name), [])}
         for spec in specs
     }
     missing = [spec for spec, done in out.items() if len(done) != len(suite.episodes)]
     if missing:
         raise SystemExit(f"{folder} has not every {suite.name} episode of {missing}")
     return out
+
+
+def _outcome(m: dict[str, object]) -> tuple[bool, float]:
+    return bool(m["success"]), float(m["steady_state_error_m"])  # type: ignore[arg-type]
+
+
+def _median_mm(errors: list[float]) -> str:
+    return f"{1e3 * float(np.median(errors)):.2f}" if errors else "-"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -84,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         suite = dataclasses.replace(
             suite, version=f"{suite.version}-{args.seconds:g}s", episodes=short
         )
-    recorded = recorded_successes(args.noisy_from, suite, args.policy) if args.noisy_from else None
+    recorded = recorded_outcomes(args.noisy_from, suite, args.policy) if args.noisy_from else None
     on, off = quiet_twin(suite)
     executor = SerialExecutor() if args.jobs == 1 else ProcessExecutor(args.jobs)
     try:
@@ -93,20 +113,24 @@ def main(argv: list[str] | None = None) -> int:
         executor.close()
     n = len(on.episodes)
     print(f"| {args.suite}: {n} noisy episodes | balanced, noise off | balanced, noise on | lost to "
-          "the noise (share of the noisy episodes) | gained with the noise | failed either way |")  # fmt: skip
-    print("|---|---|---|---|---|---|")
+          "the noise (share of the noisy episodes) | gained with the noise | failed either way | "
+          "steady-state error of those balanced quiet, noise off / on (median, mm) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
     for spec in args.policy:
-        quiet = [bool(r.metrics["success"]) for r in results[(spec, off.name)]]
+        quiet = [_outcome(r.metrics) for r in results[(spec, off.name)]]
         noisy = (
             [recorded[spec][r.index] for r in results[(spec, off.name)]]
             if recorded
-            else [bool(r.metrics["success"]) for r in results[(spec, on.name)]]
+            else [_outcome(r.metrics) for r in results[(spec, on.name)]]
         )
-        lost = sum(q and not z for q, z in zip(quiet, noisy, strict=True))
-        gained = sum(z and not q for q, z in zip(quiet, noisy, strict=True))
-        neither = sum(not q and not z for q, z in zip(quiet, noisy, strict=True))
-        print(f"| {spec} | {sum(quiet)} | {sum(noisy)} | {lost} ({lost / n:.1%}) | {gained} | "
-              f"{neither} |")  # fmt: skip
+        pairs = list(zip(quiet, noisy, strict=True))
+        lost = sum(q and not z for (q, _), (z, _) in pairs)
+        gained = sum(z and not q for (q, _), (z, _) in pairs)
+        neither = sum(not q and not z for (q, _), (z, _) in pairs)
+        held = [(qe, ze) for (q, qe), (_, ze) in pairs if q]
+        offsets = f"{_median_mm([qe for qe, _ in held])} / {_median_mm([ze for _, ze in held])}"
+        print(f"| {spec} | {sum(q for q, _ in quiet)} | {sum(z for z, _ in noisy)} | {lost} "
+              f"({lost / n:.1%}) | {gained} | {neither} | {offsets} |")  # fmt: skip
     return 0
 
 

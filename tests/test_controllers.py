@@ -318,6 +318,44 @@ def test_smc_surface_places_the_sliding_poles():
     assert_allclose(roots, [-3.0, -3.0, -3.0], atol=1e-4)
 
 
+def test_integral_smc_places_four_sliding_poles_and_clamps_its_integral():
+    ctrl = SMC(pole=3.0, integral=True, integral_band=0.02)
+    g1, g2, g3 = ctrl.gamma
+    a = P.A * P.g
+    roots = np.roots([1.0, g1, -a * g2, -a * g3, -a * ctrl.gamma0])
+    assert_allclose(roots, [-3.0] * 4, atol=1e-3)
+    assert ctrl.z_max * abs(ctrl.gamma0) == pytest.approx(0.02 * abs(g3))  # cancels 20 mm
+    # a start 0.2 m from y_d (case 1): z is clamped, so the integral cannot wind up
+    traj = rollout(ctrl, case=1)
+    z = traj.diagnostics["z"]
+    assert np.abs(z).max() == pytest.approx(ctrl.z_max) and metrics(traj)["success"]
+    # without it, the design and its state are the paper-comparison SMC's: z stays 0
+    plain = rollout(SMC(pole=3.0), case=1)
+    assert not plain.diagnostics["z"].any() and SMC(pole=3.0).gamma[0] == 9.0
+    for bad, match in ((dict(integral=1), "SMC integral must be True or False, got 1"),
+                       (dict(integral_band=0.0), "SMC integral_band must be .* > 0 m, got 0.0")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            SMC(**bad)
+
+
+def test_integral_smc_keeps_the_band_where_the_noise_leaves_the_tuned_smc_off():
+    """The rig's noisy rates rectify into an offset that only the integral surface removes."""
+    from ballbeam_gym.lab.resolve import resolve_policy
+    from ballbeam_gym.lab.runner import run_episodes
+    from ballbeam_gym.lab.suites import get_suite
+
+    suite = get_suite("validation")  # where the question was asked; never `test`
+    noisy = [e for e in suite.episodes if e.rig and e.rig.get("noise")][:2]
+    outcomes = {}
+    for spec in ("smc-tuned", "smc-tuned:integral=True"):
+        results = run_episodes(resolve_policy(spec), noisy, env_kwargs=suite.env_kwargs)
+        outcomes[spec] = [
+            (r.metrics["success"], r.metrics["steady_state_error_m"]) for r in results
+        ]
+    assert all(not ok and err > BAND_M for ok, err in outcomes["smc-tuned"])
+    assert all(ok and err < 1e-3 for ok, err in outcomes["smc-tuned:integral=True"])
+
+
 def test_controllers_run_at_the_envs_control_period():
     env = gym.make("BallBeam-v0", case=1, frame_skip=5)
     for cls in (TSFADSC, SMC):

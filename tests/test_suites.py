@@ -290,6 +290,8 @@ def test_the_noise_losses_script_pairs_each_noisy_episode_with_its_quiet_twin(tm
         int(row[5]),
     )
     assert row[0] == "lqr" and quiet_ok - lost + gained == noisy_ok
+    quiet_mm, noisy_mm = (float(v) for v in row[6].split(" / "))  # the offsets of those held quiet
+    assert 0.0 < quiet_mm < 50.0 and 0.0 < noisy_mm < 50.0
     assert noisy_ok > 0  # 3 s episodes: some balance (the counts below are not all zero)
     assert quiet_ok + gained + neither == len(on.episodes)
     # the noisy episodes' outcomes read from a comparison of the same suite version: same table
