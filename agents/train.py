@@ -670,6 +670,10 @@ def ship(
 ) -> list[str]:
     """Install each seed's export as ``folder/family/<seed>`` after the quality checks.
 
+    The shipped JSON is the export's with a ``shipping`` record: the bar, whether the seed holds
+    it, the checks passed, the summary line and whether ``force`` shipped it against its bar or
+    the seed it replaced.
+
     Args:
         stems: ``{seed: export stem}`` of this run.
         family: the shipped family's name.
@@ -686,7 +690,7 @@ def ship(
     """
     from .quality import check
 
-    lines, verdicts = [], []
+    lines, verdicts, records = [], [], {}
     for seed, stem in sorted(stems.items()):
         info = json.loads(stem.with_suffix(".json").read_text())
         if not info.get("evaluations"):
@@ -702,6 +706,8 @@ def ship(
             old = check(AgentPolicy.from_files(old_stem), bar)
         ok = new.holds and (old is None or new.at_least(old))
         verdicts.append(ok)
+        records[seed] = {"bar": bar, "holds": new.holds, "passed": new.passed,
+                         "checks": new.total, "summary": new.summary(), "forced": not ok}  # fmt: skip
         lines.append(
             f"seed {seed}: {new.summary()}"
             + ("" if old is None else f"; the shipped seed {seed}: {old.summary()}")
@@ -714,8 +720,10 @@ def ship(
     target = folder / family
     target.mkdir(parents=True, exist_ok=True)
     for seed, stem in stems.items():
-        for suffix in (".npz", ".json"):
-            shutil.copyfile(stem.with_suffix(suffix), (target / str(seed)).with_suffix(suffix))
+        shutil.copyfile(stem.with_suffix(".npz"), (target / str(seed)).with_suffix(".npz"))
+        info = json.loads(stem.with_suffix(".json").read_text())
+        info["shipping"] = records[seed]  # the bar's verdict travels with the seed
+        (target / str(seed)).with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")
     return lines
 
 
