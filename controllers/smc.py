@@ -52,12 +52,15 @@ class SMC(Controller):
     it leaves the beam.
 
     **Integral action** (``integral=True``, this project's addition; the paper's comparison
-    controller has none). The model-based terms of the equivalent control (``x1 x4^2`` in x2',
-    the beam row's ``x2 x4``) are even in the measured rates, so the rig's noisy rate estimates
-    rectify into a constant push: a steady offset that the surface above, with no integral of e,
-    keeps (the tuned SMC, held quiet within 0.14 mm, ends 5.4 mm off (median) with the noise on
-    ``validation``'s noisy episodes, whatever the boundary layer: ``scripts/noise_losses.py``,
-    docs/benchmark.md). The integral surface adds ``z = ∫ e dt``:
+    controller has none). Under the rig's position noise the surface s, built from the noisy rate
+    estimates, jitters by about 1.9 rad/s RMS (the tuned SMC on ``validation``'s noisy episodes),
+    far beyond any boundary layer phi of the search space: ``sat(s/phi)`` becomes a dithered sign
+    whose mean gain is about ``eta / sigma_s`` instead of ``eta / phi``, so the loop gain on s
+    falls from ``k + eta/phi`` to a few 1/s and the mismatch Delta above leaves an offset
+    ``Delta / (k + eta/sigma_s) / |gamma3|`` — 5.4 mm (median) for the tuned SMC against
+    0.14 mm with the noise off, whatever phi from 0.0015 to 1 rad/s (``scripts/noise_losses.py``,
+    docs/benchmark.md). The integral surface adds ``z = ∫ e dt``, which removes a constant offset
+    whatever the loop gain:
 
     ``s = x4 + gamma1 (x3 - x3_ref) + gamma2 (x2 - ẏ_d) + gamma3 e + gamma0 z``, whose sliding
     dynamics ``lambda^4 + gamma1 lambda^3 - a gamma2 lambda^2 - a gamma3 lambda - a gamma0`` has

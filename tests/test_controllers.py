@@ -346,14 +346,18 @@ def test_integral_smc_keeps_the_band_where_the_noise_leaves_the_tuned_smc_off():
 
     suite = get_suite("validation")  # where the question was asked; never `test`
     noisy = [e for e in suite.episodes if e.rig and e.rig.get("noise")][:2]
+    # study smc-v2's best, the plain surface tuned on the common distribution (the shipped
+    # smc-tuned before it was re-tuned with the integral), and the same gains with the integral
+    plain = "smc:pole=7.511192857152402:k=4.398527428170893:eta=4.609519291427694:phi=0.0015094"
     outcomes = {}
-    for spec in ("smc-tuned", "smc-tuned:integral=True"):
+    for spec in (plain, f"{plain}:integral=True"):
         results = run_episodes(resolve_policy(spec), noisy, env_kwargs=suite.env_kwargs)
         outcomes[spec] = [
             (r.metrics["success"], r.metrics["steady_state_error_m"]) for r in results
         ]
-    assert all(not ok and err > BAND_M for ok, err in outcomes["smc-tuned"])
-    assert all(ok and err < 1e-3 for ok, err in outcomes["smc-tuned:integral=True"])
+    assert all(not ok and err > BAND_M for ok, err in outcomes[plain])
+    assert all(ok and err < 1e-3 for ok, err in outcomes[f"{plain}:integral=True"])
+    assert resolve_policy("smc-tuned").policy.integral  # the shipped design is the integral one
 
 
 def test_controllers_run_at_the_envs_control_period():

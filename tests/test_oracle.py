@@ -118,7 +118,9 @@ BEATS_THE_ORACLE = {
 
 
 @pytest.mark.skipif("test" not in STORED, reason="no stored oracle results for the test suite")
-@pytest.mark.parametrize("spec", ["tsfadsc-tuned", "dsc-tuned", "sac-rig@0", "lqr", "nmpc-tuned"])
+@pytest.mark.parametrize(
+    "spec", ["tsfadsc-tuned", "dsc-tuned", "smc-tuned", "sac-rig@0", "lqr", "nmpc-tuned"]
+)
 def test_no_built_in_policy_beats_the_oracle_beyond_noise_on_a_sample(spec):
     from ballbeam_gym.lab.resolve import resolve_policy
     from ballbeam_gym.lab.runner import run_episodes
