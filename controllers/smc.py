@@ -53,11 +53,12 @@ class SMC(Controller):
 
     **Integral action** (``integral=True``, this project's addition; the paper's comparison
     controller has none). Under the rig's position noise the surface s, built from the noisy rate
-    estimates, jitters by about 1.9 rad/s RMS (the tuned SMC on ``validation``'s noisy episodes),
+    estimates, jitters by about 1.9 rad/s RMS (this surface as tuned by the protocol, study
+    ``smc-v2``, on ``validation``'s noisy episodes),
     far beyond any boundary layer phi of the search space: ``sat(s/phi)`` becomes a dithered sign
     whose mean gain is about ``eta / sigma_s`` instead of ``eta / phi``, so the loop gain on s
     falls from ``k + eta/phi`` to a few 1/s and the mismatch Delta above leaves an offset
-    ``Delta / (k + eta/sigma_s) / |gamma3|`` — 5.4 mm (median) for the tuned SMC against
+    ``Delta / (k + eta/sigma_s) / |gamma3|`` — 5.4 mm (median) for that design against
     0.14 mm with the noise off, whatever phi from 0.0015 to 1 rad/s (``scripts/noise_losses.py``,
     docs/benchmark.md). The integral surface adds ``z = ∫ e dt``, which removes a constant offset
     whatever the loop gain:
