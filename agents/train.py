@@ -690,7 +690,7 @@ def ship(
     """
     from .quality import check
 
-    lines, verdicts, records = [], [], {}
+    lines, infos, records = [], {}, {}
     for seed, stem in sorted(stems.items()):
         info = json.loads(stem.with_suffix(".json").read_text())
         if not info.get("evaluations"):
@@ -705,24 +705,21 @@ def ship(
         if old_stem.with_suffix(".json").is_file():
             old = check(AgentPolicy.from_files(old_stem), bar)
         ok = new.holds and (old is None or new.at_least(old))
-        verdicts.append(ok)
+        infos[seed] = info
         records[seed] = {"bar": bar, "holds": new.holds, "passed": new.passed,
                          "checks": new.total, "summary": new.summary(), "forced": not ok}  # fmt: skip
         lines.append(
             f"seed {seed}: {new.summary()}"
             + ("" if old is None else f"; the shipped seed {seed}: {old.summary()}")
         )
-    if not all(verdicts) and not force:
-        raise ValueError(
-            "not shipped (--force ships anyway):\n  "
-            + "\n  ".join(line for line, ok in zip(lines, verdicts, strict=True) if not ok)
-        )
+    failed = [line for line, r in zip(lines, records.values(), strict=True) if r["forced"]]
+    if failed and not force:
+        raise ValueError("not shipped (--force ships anyway):\n  " + "\n  ".join(failed))
     target = folder / family
     target.mkdir(parents=True, exist_ok=True)
     for seed, stem in stems.items():
         shutil.copyfile(stem.with_suffix(".npz"), (target / str(seed)).with_suffix(".npz"))
-        info = json.loads(stem.with_suffix(".json").read_text())
-        info["shipping"] = records[seed]  # the bar's verdict travels with the seed
+        info = {**infos[seed], "shipping": records[seed]}  # the bar's verdict travels with it
         (target / str(seed)).with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")
     return lines
 

@@ -140,16 +140,19 @@ class SMC(Controller):
         c = self.c
         g1, g2, g3 = self.gamma
         e = x1 - y_d
-        # z = ∫ e dt from this sample's e (0 on an episode's first), clamped; 0 without integral
-        z = xp.where(initialised > 0.5, xp.clip(z + e * self.dt, -self.z_max, self.z_max), 0.0)
-        z_rate = xp.where(abs(z) >= self.z_max, 0.0, e)  # z's rate while it is not clamped
+        z_term = z_rate_term = 0.0  # without the integral, z stays as it is (0)
+        if self.integral:
+            # z = ∫ e dt from this sample's e (0 on an episode's first), clamped; its rate while
+            # it is not clamped enters the equivalent control
+            z = xp.where(initialised > 0.5, xp.clip(z + e * self.dt, -self.z_max, self.z_max), 0.0)
+            z_term = self.gamma0 * z
+            z_rate_term = self.gamma0 * xp.where(abs(z) >= self.z_max, 0.0, e)
         x3_ref = -yd_ddot / (c.A * c.g)  # the angle that accelerates the ball as y_d, as LQR's
         x3c = xp.clip(x3, -self.params.x3_stop, self.params.x3_stop)
-        s = x4 + g1 * (x3 - x3_ref) + g2 * (x2 - yd_dot) + g3 * e + self.gamma0 * z
+        s = x4 + g1 * (x3 - x3_ref) + g2 * (x2 - yd_dot) + g3 * e + z_term
         x2_dot = ball_acceleration(x1, x3c, x4, 0.0, c)
         f4 = beam_acceleration_nominal(x1, x2, x3c, x4, 0.0, c)
         g4 = inverse_inertia(x1, c) * c.C * xp.cos(x3c) * lever_cos_theta(x3c, c)
         v = -self.k * s - self.eta * xp.clip(s / self.phi, -1.0, 1.0)
-        u = (v - g1 * x4 - g2 * (x2_dot - yd_ddot) - g3 * (x2 - yd_dot) - self.gamma0 * z_rate
-             - f4) / g4  # fmt: skip
+        u = (v - g1 * x4 - g2 * (x2_dot - yd_ddot) - g3 * (x2 - yd_dot) - z_rate_term - f4) / g4
         return u, next_initialised(initialised), s, y_d, yd_dot, z

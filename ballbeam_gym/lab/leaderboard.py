@@ -432,8 +432,8 @@ def _legend(family_names: Sequence[str]) -> str:
         "seeds x episodes, with its 95 % stratified-bootstrap interval (rliable; episodes "
         "resampled too); **seeds' IQM**: a family's lowest and highest IQM of one seed alone "
         "(its spread over training seeds). **Success**: 95 % Wilson interval "
-        "(continuity-corrected; a family's over its episodes). **P(A > B)**: the probability that A scores above B on an episode, "
-        "with its 95 % interval (episodes resampled)."
+        "(continuity-corrected; a family's over its episodes). **P(A > B)**: the probability "
+        "that A scores above B on an episode, with its 95 % interval (episodes resampled)."
     )
 
 

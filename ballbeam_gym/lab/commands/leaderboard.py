@@ -11,8 +11,9 @@ in one folder only, unless ``--replace-earlier`` is given: then a label's run is
 last folder that has it (a controller re-tuned, or an agent retrained, after the first
 comparison), and the table's header says which runs were replaced. ``--exclude LABEL ...``
 leaves rows out (a policy's label, or a family's name for all its seeds), named in the header
-too. The table is the one ``ballbeam-compare`` writes (:mod:`..leaderboard`): the tests of a pair depend on the pair's
-episodes only, so a policy's rank against another does not depend on which run it came from.
+too. The table is the one ``ballbeam-compare`` writes (:mod:`..leaderboard`): the tests of a
+pair depend on the pair's episodes only, so a policy's rank against another does not depend on
+which run it came from.
 
 The metrics come from the CSV's six significant digits, so J can differ from the comparison's in
 the last digits; the verdicts, at p-values and differences many orders above that, do not.
@@ -211,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         if name not in suites:
             parser.error(f"suite {name!r} is in none of the folders; they ran {sorted(suites)}")
     folder_out = results_folder(parser, args, "leaderboard", OUTPUTS)
-    boards: dict[str, SuiteBoard] = {}
+    checked = {}  # every suite refused or accepted before any board is computed
     for name in names:
         suite = get_suite(name, check=False)
         if suite.fingerprint() != suites[name]["fingerprint"]:
@@ -222,7 +223,10 @@ def main(argv: list[str] | None = None) -> int:
         entries = _entries(sources, name)
         if not entries:
             parser.error(f"suite {name!r}: no row is left after --exclude {' '.join(args.exclude)}")
-        boards[name] = suite_board(entries, suite)
+        checked[name] = (entries, suite)
+    boards: dict[str, SuiteBoard] = {
+        name: suite_board(entries, suite) for name, (entries, suite) in checked.items()
+    }
     with folder_out as out:
         rows = [r for b in boards.values() for r in b.rows]
         pairs = [p for b in boards.values() for p in b.pairs]
