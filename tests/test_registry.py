@@ -56,6 +56,17 @@ def test_the_built_in_names_are_registered():
     assert registry.family_seeds("sac-rig") == (0,) and registry.family_seeds("tsfadsc") is None
 
 
+def test_families_are_the_registered_names_with_seeds_and_feed_the_report():
+    from ballbeam_gym.lab.rig_study import CLASSICAL_POLICIES, default_policies
+
+    families = registry.families()
+    assert families == [n for n in registry.names() if registry.family_seeds(n) is not None]
+    assert {"sac-rig", "sac-rig-v2", "dagger"} <= set(families)
+    assert not {"tsfadsc", "nmpc", "smc-tuned"} & set(families)
+    # the report's rig study sets every shipped family beside the classical defaults
+    assert default_policies() == CLASSICAL_POLICIES + tuple(families)
+
+
 def test_make_knows_families_and_options():
     assert registry.make("smc", pole=4.0).pole == 4.0
     assert registry.make("sac-rig", seed=0).spec.history == 2

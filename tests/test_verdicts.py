@@ -158,3 +158,45 @@ def test_the_report_refuses_a_bad_leaderboard_folder_before_any_work(tmp_path):
     assert done.returncode == 2
     assert "is not the folder of a comparison" in done.stderr
     assert not out.exists()
+
+
+def test_the_learned_entry_meets_every_classical_row_of_the_best_rank(tmp_path):
+    folder = _folder(tmp_path)
+    rows = [
+        _row(1, "mpc", 0.99, 0.010),  # named first (highest IQM): it ties with the learned entry
+        _row(1, "pid-tuned", 0.90, 0.009),  # tied with mpc, and it wins over the learned entry
+        _row(2, "agent-a", 0.97, 0.012, seeds=5),
+        _row(3, "pid", 0.60, 0.030),
+    ]
+    _write(folder / "scorecard.csv", rows, SCORE_COLUMNS)
+    pairs = [
+        _pair("agent-a", "mpc", "J", 3, 6, "", 0.3),
+        _pair("agent-a", "mpc", "success", 1, 2, "", 0.3),
+        _pair("pid-tuned", "agent-a", "J", 9, 1, "pid-tuned", 0.9),
+        _pair("pid-tuned", "agent-a", "success", 0, 0, "pid-tuned", 0.5),
+        _pair("mpc", "pid-tuned", "J", 5, 5, "", 0.5),
+    ]
+    _write(folder / "pairs.csv", pairs, PAIR_COLUMNS)
+    (v,) = suite_verdicts(folder)
+    assert [r["policy"] for r in v.classical] == ["mpc", "pid-tuned"]
+    assert v.winner == "" and v.verdict.startswith("tie")
+    ((label, tests, verdict, winner),) = v.against_tied
+    assert (label, winner, verdict) == ("pid-tuned", "pid-tuned", "pid-tuned wins: lower J")
+    assert (tests[0]["policy_a"], tests[0]["a_better"], tests[0]["b_better"]) == (
+        "pid-tuned",
+        "9",
+        "1",
+    )
+    text = render_verdicts([folder])
+    assert "Against `pid-tuned`, tied at the best classical rank: **pid-tuned wins" in text
+    assert "So `agent-a` does not beat the best classical control here: `pid-tuned`" in text
+    # with the tied row a tie too, the learned entry ties with the best rank, and says so
+    pairs[2:4] = [_pair("pid-tuned", "agent-a", t, 5, 5, "", 0.5) for t in ("J", "success")]
+    _write(folder / "pairs.csv", pairs, PAIR_COLUMNS)
+    assert "So `agent-a` ties with every classical controller of the best rank here." in (
+        render_verdicts([folder])
+    )
+    # a pair missing from pairs.csv is refused by name
+    _write(folder / "pairs.csv", pairs[:2], PAIR_COLUMNS)
+    with pytest.raises(ValueError, match="no tests of pid-tuned against agent-a"):
+        suite_verdicts(folder)

@@ -40,6 +40,7 @@ __all__ = [
     "FILE_GROUP",
     "GROUP",
     "RegisteredPolicy",
+    "families",
     "family_seeds",
     "file_loaders",
     "load",
@@ -127,6 +128,21 @@ def family_seeds(name: str) -> tuple[int, ...] | None:
     """The seeds of a registered family, or None for a policy that is not a family."""
     seeds = getattr(load(name), "seeds", None)
     return None if seeds is None else tuple(int(s) for s in seeds)
+
+
+def families() -> list[str]:
+    """Every registered family of trained seeds (``sac-rig``, ``dagger``), sorted by name.
+
+    A family whose package cannot be imported (an optional dependency missing) is left out.
+    """
+    out = []
+    for name in names():
+        try:
+            if family_seeds(name):
+                out.append(name)
+        except ImportError:
+            continue
+    return out
 
 
 def make(name: str, dt: float = 0.001, seed: int | None = None, **options: Any) -> Any:

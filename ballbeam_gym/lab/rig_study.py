@@ -26,12 +26,14 @@ from ballbeam_gym.lab.suites import Suite, get_suite
 
 __all__ = [
     "BEAM_RATE_BAR_RAD_S",
+    "CLASSICAL_POLICIES",
     "ENERGY_FACTOR",
     "SMOOTHNESS_COLUMNS",
     "TV_BAR_V_PER_S",
     "RigStudy",
     "band_holds",
     "bar_checks",
+    "default_policies",
     "paper_variants",
     "rig_study",
 ]
@@ -94,9 +96,17 @@ def bar_checks(
     }
 
 
-DEFAULT_POLICIES = (
-    "tsfadsc", "smc", "lqr", "nmpc", "sac", "td3", "ppo", "sac-rig", "residual-tsfadsc", "dagger",
-)  # fmt: skip
+#: The classical controllers (their defaults) that the learned policies are set beside.
+CLASSICAL_POLICIES = ("tsfadsc", "smc", "lqr", "nmpc")
+
+
+def default_policies() -> tuple[str, ...]:
+    """The rig study's policies: :data:`CLASSICAL_POLICIES` and every registered agent family."""
+    from . import registry
+
+    return CLASSICAL_POLICIES + tuple(registry.families())
+
+
 SMOOTHNESS_COLUMNS = (
     "policy", "setting", "case", "holds_band", "max_error_after_mm", "time_on_stop_s",
     "voltage_tv_per_s", "control_energy", "beam_rate_settled_rms", "beam_rate_rms",

@@ -61,6 +61,9 @@ class SuiteVerdict:
             ``success`` and any per-tag ``J <tag>``), oriented with the classical row as A.
         verdict: the pair's verdict in words, from ``pairs.csv``.
         winner: the winning label, or ``""`` for a tie.
+        against_tied: the first learned row against each *other* classical row of the best rank
+            (``classical[1:]``), each as ``(classical label, oriented tests, verdict, winner)``:
+            a learned entry beats the best classical control only if it wins against every one.
     """
 
     suite: str
@@ -72,6 +75,7 @@ class SuiteVerdict:
     verdict: str
     winner: str
     unpublished: tuple[Mapping[str, str], ...] = ()
+    against_tied: tuple[tuple[str, tuple[Mapping[str, str], ...], str, str], ...] = ()
 
 
 def _read_csv(path: Path) -> list[dict[str, str]]:
@@ -158,16 +162,12 @@ def suite_verdicts(folder: str | Path) -> list[SuiteVerdict]:
         )  # fmt: skip
         tests: tuple[dict[str, str], ...] = ()
         verdict, winner = "", ""
+        tied: list[tuple[str, tuple[Mapping[str, str], ...], str, str]] = []
         if classical and learned:
-            a, b = classical[0]["policy"], learned[0]["policy"]
-            tests = tuple(
-                r for r in pairs
-                if r["suite"] == suite and {r["policy_a"], r["policy_b"]} == {a, b}
-            )  # fmt: skip
-            if not tests:
-                raise ValueError(f"{folder}: pairs.csv has no tests of {a} against {b} on {suite}")
-            verdict, winner = tests[0]["verdict"], tests[0]["winner"]
-            tests = tuple(oriented(r, a) for r in tests)
+            b = learned[0]["policy"]
+            for row in classical:
+                tied.append((row["policy"], *_pair_tests(folder, pairs, suite, row["policy"], b)))
+            _, tests, verdict, winner = tied.pop(0)
         first = rows[0]
         out.append(
             SuiteVerdict(
@@ -180,9 +180,22 @@ def suite_verdicts(folder: str | Path) -> list[SuiteVerdict]:
                 verdict,
                 winner,
                 unpublished,
+                tuple(tied),
             )
         )
     return out
+
+
+def _pair_tests(
+    folder: Path, pairs: Sequence[Mapping[str, str]], suite: str, a: str, b: str
+) -> tuple[tuple[dict[str, str], ...], str, str]:
+    """The pair's rows of ``pairs.csv`` on ``suite``, oriented with ``a`` as A; verdict, winner."""
+    rows = [
+        r for r in pairs if r["suite"] == suite and {r["policy_a"], r["policy_b"]} == {a, b}
+    ]  # fmt: skip
+    if not rows:
+        raise ValueError(f"{folder}: pairs.csv has no tests of {a} against {b} on {suite}")
+    return tuple(oriented(r, a) for r in rows), rows[0]["verdict"], rows[0]["winner"]
 
 
 def _seeds(row: Mapping[str, str]) -> int:
@@ -243,6 +256,28 @@ def _test_text(row: Mapping[str, str]) -> str:
     return f"{what} (Holm p = {float(row['p_holm']):.3g})"
 
 
+def _summary(v: SuiteVerdict) -> str:
+    """What the pairs of the learned entry with every classical row of the best rank say."""
+    learned = v.learned[0]["policy"]
+    winners = {v.classical[0]["policy"]: v.winner, **{t[0]: t[3] for t in v.against_tied}}
+    lost = [c for c, w in winners.items() if w and w != learned]
+    won = [c for c, w in winners.items() if w == learned]
+    if lost:
+        names = " and ".join(f"`{c}`" for c in lost)
+        return (
+            f"So `{learned}` does not beat the best classical control here: {names}, of the best "
+            f"classical rank, win{'s' if len(lost) == 1 else ''} over it."
+        )
+    if len(won) == len(winners):
+        return f"So `{learned}` beats every classical controller of the best rank here."
+    if won:
+        return (
+            f"So `{learned}` beats " + ", ".join(f"`{c}`" for c in won)
+            + " and ties with the other classical controllers of the best rank."
+        )  # fmt: skip
+    return f"So `{learned}` ties with every classical controller of the best rank here."
+
+
 def render_verdicts(folders: Sequence[str | Path], level: int = 2) -> str:
     """Markdown: per suite of each folder, the best classical against the best learned policy.
 
@@ -278,6 +313,14 @@ def render_verdicts(folders: Sequence[str | Path], level: int = 2) -> str:
                 lines.append(f"* Best {side}: {_row_text(rows[0])}{tied}.")
             lines.append("* Paired: " + "; ".join(_test_text(t) for t in v.tests) + ".")
             lines.append(f"* Verdict: **{v.verdict}** (from `{Path(folder)}`).")
+            for label, tests, verdict, _ in v.against_tied:
+                lines.append(
+                    f"* Against `{label}`, tied at the best classical rank: **{verdict}** ("
+                    + "; ".join(_test_text(t) for t in tests)
+                    + ")."
+                )
+            if v.against_tied:
+                lines.append(f"* {_summary(v)}")
             if v.unpublished:
                 lines.append(f"* {few}")
             parts.append("\n".join(lines))

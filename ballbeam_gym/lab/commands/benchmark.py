@@ -107,8 +107,6 @@ def controllers_section(repeats: int) -> None:
 
 def policies_section(repeats: int) -> None:
     """Each learned family's seed 0 and the NMPC: predict per 1 ms call, at decisions and overall."""
-    from ballbeam_gym.lab.resolve import builtin_names
-
     env_us = env_step_vs_pendulum(backend="auto", repeats=3)["ballbeam_s"] * 1e6
     print(
         "## Policies: predict() on one BallBeam-v1 observation, call by call at 1 ms "
@@ -122,7 +120,7 @@ def policies_section(repeats: int) -> None:
         "| median of all calls (us) | multiply-accumulates per decision |"
     )
     print("|---|---|---|---|---|---|")
-    names = [n for n in builtin_names() if registry.family_seeds(n)]
+    names = registry.families()
     if importlib.util.find_spec("casadi") is not None:
         names.append("nmpc")
     for name in _bar(names, "policies"):

@@ -48,8 +48,7 @@ from ballbeam_gym.lab.experiments import CSV_COLUMNS, SweepRanges, paper_rows, s
 from ballbeam_gym.lab.outputs import write_csv
 from ballbeam_gym.lab.report import EXPLANATIONS, check_claims, render_report
 from ballbeam_gym.lab.resolve import builtin_names, expand_families, parse_spec
-from ballbeam_gym.lab.rig_study import DEFAULT_POLICIES as RIG_POLICIES
-from ballbeam_gym.lab.rig_study import SMOOTHNESS_COLUMNS, rig_study
+from ballbeam_gym.lab.rig_study import SMOOTHNESS_COLUMNS, default_policies, rig_study
 from ballbeam_gym.lab.runner import evaluate
 from ballbeam_gym.lab.scorecard import paired_tests, scorecard_rows
 from ballbeam_gym.lab.studies import (
@@ -202,18 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     say("robustness sweep")
-    swept_names = (
-        "dsc",
-        "tsfadsc",
-        "smc",
-        "lqr",
-        "sac",
-        "td3",
-        "ppo",
-        "sac-rig",
-        "residual-tsfadsc",
-        "dagger",
-    )
+    # the default classical controllers (the NMPC has its own, smaller sweep) and every family
+    swept_names = ("dsc", "tsfadsc", "smc", "lqr", *registry.families())
     sweep_specs = [s for s in expand_families(list(swept_names)) if s in specs]
     swept = sweep(sweep_specs, args.sweep_episodes, ranges, seed=args.seed, executor=executor)
     rows_s = []
@@ -283,13 +272,13 @@ def main(argv: list[str] | None = None) -> int:
         )
 
     say("learned policies on the rig")
-    rig_specs = [s for s in expand_families(list(RIG_POLICIES)) if s in specs]
+    rig_specs = [s for s in expand_families(list(default_policies())) if s in specs]
     study = rig_study(rig_specs, labels, executor=executor, level=3, holdout=False)
     classical = [labels[s] for s in rig_specs if "@" not in s]
     rig_text = (
-        "The classical controllers, the first agents (trained on the plain 1 ms model) and the "
-        "rig agents on the paper's cases under the rig model, with the noise off and on and on the "
-        "consistent plant. The bars: under the default rig the voltage's total variation at most "
+        "The classical controllers and every seed of every shipped agent family (the first agents, "
+        "trained on the plain 1 ms model; the rig agents; the families of protocol v2) on the "
+        "paper's cases under the rig model, with the noise off and on and on the consistent plant. The bars: under the default rig the voltage's total variation at most "
         "38 V/s (SMC's in case 1); with the noise on the integral of u^2 at most 1.5 times "
         "TSFADSC's and the beam's rate after settling at most 0.1 rad/s RMS; in the band from "
         "8 s on (18 s in case 4) and never on a stop. Each bar is a policy's own; how the "
