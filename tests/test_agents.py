@@ -79,8 +79,11 @@ def _zeroed(policy):
 # --- the shipped agents ----------------------------------------------------------------------------
 #: Issue 22's training time per seed (s).
 TRAINING_SECONDS_TARGET = 1800.0
-#: Families whose seeds took longer, even in CPU time (docs/agents.md says by how much).
-TRAINING_TIME_MISSES = {"sac-rig-v2": "31-33 min of CPU per seed (38-49 min of wall time)"}
+#: Families whose shipped provenance is above the target, and why (docs/agents.md has the numbers).
+TRAINING_TIME_MISSES = {
+    "sac-rig-v2": "trained beside up to three other runs: 31-33 min of CPU per seed; seed 4 "
+    "retrained alone on the idle 2-core machine took 26.4 min, byte-identical weights",
+}
 
 
 def _members():
@@ -109,7 +112,7 @@ def test_every_shipped_agent_loads_and_acts_single_batched_and_through_evaluate_
     assert sorted(rewards) == pytest.approx(sorted(single), rel=1e-9)
     info = agents.info(name)
     assert info["timesteps"] > 0
-    # issue 22's target: at most 30 minutes per seed; a family that misses it is named below
+    # issue 22's target: at most 30 minutes per seed; a family timed above it is named above
     family = name.split("@")[0]
     if family in TRAINING_TIME_MISSES:
         assert info["train_cpu_seconds"] > TRAINING_SECONDS_TARGET  # the miss is still real
