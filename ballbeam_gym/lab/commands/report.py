@@ -1,8 +1,8 @@
 """The full reproduction report: the paper's statements, their evidence, sensitivity and ablations.
 
-    ballbeam-report                      # about 10 minutes on 2 cores -> results/report/
-    ballbeam-report --out docs/report --sweep-episodes 1000 \
-        --leaderboard results/v2-leaderboard results/v2-stress-lb results/v2-tracking
+    ballbeam-report                      # 30-40 minutes on 2 cores -> results/report-<date>-<time>/
+    ballbeam-report --out results/report-v2 --sweep-episodes 1000 \
+        --leaderboard results/v2-leaderboard-7 results/v2-stress-lb-7 results/v2-tracking-lb-7
 
 Runs, for the report in ``--out``/report.md:
 
@@ -14,10 +14,13 @@ Runs, for the report in ``--out``/report.md:
   tuning;
 * the gain ablation of case 1 (DSC with TSFADSC's effective gains);
 * TSFADSC's adaptive-law variants on the holdout suite and the sweep;
-* the robustness sweep (``--sweep-episodes`` Monte-Carlo episodes) of the classical controllers
-  and the shipped agents, with Wilson intervals per band of impulse;
-* the learned policies on the rig (:func:`ballbeam_gym.lab.rig_study.rig_study`): the smoothness bars on the
-  paper's cases under the rig model, noise off and on and on the consistent plant;
+* the robustness sweep (``--sweep-episodes`` Monte-Carlo episodes) of the default classical
+  controllers and every seed of every registered agent family
+  (:func:`ballbeam_gym.lab.registry.families`), with Wilson intervals per band of impulse; the
+  NMPC's own smaller sweep (``--nmpc-sweep-episodes``);
+* the learned policies on the rig (:func:`ballbeam_gym.lab.rig_study.rig_study`, the policies of
+  :func:`~ballbeam_gym.lab.rig_study.default_policies`): the smoothness bars on the paper's cases
+  under the rig model, noise off and on and on the consistent plant;
 * with ``--leaderboard FOLDER ...`` (comparisons or leaderboards of protocol v2's suites, run
   before): classical against learned control, per suite, from their paired tests
   (:mod:`ballbeam_gym.lab.verdicts`; nothing is simulated for it).
