@@ -115,7 +115,7 @@ def test_every_shipped_agent_loads_and_acts_single_batched_and_through_evaluate_
     # issue 22's target: at most 30 minutes per seed; a family timed above it is named above
     family = name.split("@")[0]
     if family in TRAINING_TIME_MISSES:
-        assert info["train_cpu_seconds"] > TRAINING_SECONDS_TARGET  # the miss is still real
+        assert info["train_cpu_seconds"] > TRAINING_SECONDS_TARGET  # the record still says so
     else:
         assert info["train_seconds"] <= TRAINING_SECONDS_TARGET
 

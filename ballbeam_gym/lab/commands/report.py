@@ -281,7 +281,8 @@ def main(argv: list[str] | None = None) -> int:
     rig_text = (
         "The classical controllers and every seed of every shipped agent family (the first agents, "
         "trained on the plain 1 ms model; the rig agents; the families of protocol v2) on the "
-        "paper's cases under the rig model, with the noise off and on and on the consistent plant. The bars: under the default rig the voltage's total variation at most "
+        "paper's cases under the rig model, with the noise off and on and on the consistent "
+        "plant. The bars: under the default rig the voltage's total variation at most "
         "38 V/s (SMC's in case 1); with the noise on the integral of u^2 at most 1.5 times "
         "TSFADSC's and the beam's rate after settling at most 0.1 rad/s RMS; in the band from "
         "8 s on (18 s in case 4) and never on a stop. Each bar is a policy's own; how the "
