@@ -95,7 +95,7 @@ _HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 @contextlib.contextmanager
 def _signals_after_solve() -> Iterator[None]:
-    """Hold Ctrl-C (SIGINT) and SIGTERM while CasADi solves, and deliver them when it returns.
+    """Hold Ctrl-C (SIGINT) and SIGTERM while CasADi works on a decision; deliver them after.
 
     CasADi checks for signals during a solve; when the Python handler raises there (Ctrl-C's
     ``KeyboardInterrupt``, the ``SystemExit`` of a SIGTERM handler such as the lab commands'),
@@ -757,11 +757,10 @@ class NMPC(Controller):
         guess = self._guess(x0, float(refs[0, 0]), d_hat, row)
         start = time.perf_counter()
         try:
-            with _signals_after_solve():
-                sol = self._nlpsol(
-                    x0=guess, p=np.r_[x0, d_hat, refs.ravel(), self._plant_values],
-                    lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg,
-                )  # fmt: skip
+            sol = self._nlpsol(
+                x0=guess, p=np.r_[x0, d_hat, refs.ravel(), self._plant_values],
+                lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg,
+            )  # fmt: skip
             stats = self._nlpsol.stats()
         except RuntimeError:
             sol, stats = None, {"success": False, "return_status": "exception"}
@@ -808,9 +807,12 @@ class NMPC(Controller):
             x = [x1, x2, x3, x4]
         row[w0 : w0 + 4] = [0.0, 0.0, 0.0, 0.0]
         d_hat = row[f.index("d_hat")]
-        if initialised > 0.5:
-            d_hat = self._estimate(x, d_hat, row)
-        status, iterations, w = self._solve(x, self.reference_nodes(obs), d_hat, row)
+        # every CasADi call of a decision (the estimate, the guess, the solve, its solution) holds
+        # the signals, not the solve alone: a CasADi call outside the hold may drop a Ctrl-C
+        with _signals_after_solve():
+            if initialised > 0.5:
+                d_hat = self._estimate(x, d_hat, row)
+            status, iterations, w = self._solve(x, self.reference_nodes(obs), d_hat, row)
         if w is None:
             u = self._fallback_voltage(x, y_d, d_hat)
             row[f.index("fallbacks")] += 1.0
