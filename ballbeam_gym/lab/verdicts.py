@@ -14,7 +14,9 @@ answered per suite from what ``ballbeam-compare`` or ``ballbeam-leaderboard`` wr
   beside the verdict, not in it;
 * the verdict between them is their pair's row in ``pairs.csv``: the Wilcoxon test on J over all
   the suite's episodes and McNemar's on success, Holm within the pair (the family fixed by the
-  suite, not by who else is in the table).
+  suite, not by who else is in the table); the best learned row is set against every other
+  classical row of the best rank as well (``SuiteVerdict.against_tied``), and it beats the best
+  classical control only if it wins over each of them.
 
 ``ballbeam-report --leaderboard FOLDER ...`` renders :func:`render_verdicts` as the report's
 section on the question; the README's verdicts quote the same numbers.
