@@ -24,13 +24,15 @@ from scipy.linalg import solve_discrete_are
 
 from ballbeam_gym.adapters import casadi_functions
 from ballbeam_gym.dynamics import equilibrium_voltage
-from ballbeam_gym.integrator import DT_INTERNAL
+from ballbeam_gym.env import resolve_backend
+from ballbeam_gym.integrator import DT_INTERNAL, integrate
 from ballbeam_gym.model import BallBeamModel
 from ballbeam_gym.params import COEFFICIENT_FIELDS, BallBeamParams
 from ballbeam_gym.policy import check_dt
 from ballbeam_gym.space import Dimension
-from ballbeam_gym.validation import describe, integer, mapping, real, reals
+from ballbeam_gym.validation import describe, flag, integer, mapping, real, reals
 
+from ._compiled import compiled_nlpsol
 from .base import Controller
 from .lqr import LQR
 
@@ -192,7 +194,9 @@ class NMPC(Controller):
     constant, estimated at every solve from the one-step prediction error::
 
         x̂  = Phi_1ms(x_prev, u_prev + d̂)     the design model integrated as the env does
-                                              (BallBeamModel.phi: 1 ms RK4 steps, the stops)
+                                              (BallBeamModel.phi: 1 ms RK4 steps, the stops;
+                                              the env's integrate, compiled by Numba with
+                                              ``backend="numba"``: the same numbers)
         d̂ <- sat_{d_max}( d̂ + kappa Gamma^T (x - x̂) / (Gamma^T Gamma) ),   Gamma = dPhi/du
 
     a least-squares fit with gain kappa (``estimator_gain`` = 0.2, a time constant of about five
@@ -215,6 +219,18 @@ class NMPC(Controller):
     Gauss-Newton Hessian (the cost's alone) converges only linearly here, about 0.7 per
     iteration: the curvature of ``cos(theta)(x3) u`` matters. ``"ipopt"`` and ``"sqpmethod"``
     remain selectable; every solver is silenced.
+
+    **Compiled code.** With ``jit=True`` the NLP's functions (cost, constraints, their Jacobian
+    and the Lagrangian's Hessian, three quarters of a solve's time on CasADi's virtual machine)
+    run as C compiled by the machine's C compiler, built once per problem and kept in an on-disk
+    cache (:mod:`ballbeam_gym.controllers._compiled`: the cache's place, its key, the compiler).
+    The generated code performs the virtual machine's operations in its order, so the voltages
+    are the same to the bit (compared over a 4000-step episode on this project's machine, and on
+    every test run on a small problem); a solve of the default NMPC takes about 1.1 ms against
+    4.8 ms. The first construction of a problem compiles it: about 25 s for the default NMPC
+    (gcc -O1; the horizon and the weights are part of the problem, so each configuration
+    compiles once), milliseconds from the cache afterwards. Off by default, so that building an
+    NMPC needs no compiler; a policy spec turns it on with ``nmpc:jit=True``.
 
     **Warm start.** Each row's state holds the last solution (every node's state and voltage). The
     next solve starts from it shifted by one period (the last node repeated, the first replaced by
@@ -293,6 +309,10 @@ class NMPC(Controller):
             options of ``sqpmethod`` (``"qpsol_options"`` adds to the NMPC's qrqp settings). The
             iteration limit is ``max_iter``'s alone. Each option is tried on a small problem at
             construction: a name or a value the solver does not accept is refused there, by name.
+        jit: run the NLP's functions as compiled C (**Compiled code**): the same voltages, a
+            solve about four times faster, after one compile per problem (cached on disk).
+        backend: the integrator of the estimator's prediction, as the env's: ``"auto"`` (Numba
+            when it is installed), ``"numba"`` or ``"python"``; the same numbers.
 
     Sizes (docs/limits.md): ``horizon`` in ``[1, MAX_HORIZON]`` = [1, 200], ``rk4_substeps`` in
     ``[1, MAX_RK4_SUBSTEPS]`` = [1, 20], their product at most ``MAX_PREDICTION_STEPS`` = 1000,
@@ -346,8 +366,18 @@ class NMPC(Controller):
         reference: str = "auto",
         preview_dt: float = 0.02,
         plant_parameters: tuple[str, ...] = (),
+        jit: bool = False,
+        backend: str = "auto",
     ) -> None:
         super().__init__(params, dt)
+        self.jit = flag(jit, "NMPC jit")
+        #: The estimator's integrator, as the env's ``backend`` (see **Offset-free**).
+        self.backend = resolve_backend(backend)
+        self._integrate: Any = integrate
+        if self.backend == "numba":
+            from ballbeam_gym._numba import integrate_scalar
+
+            self._integrate = integrate_scalar
         plant_parameters = tuple(plant_parameters)
         unknown = sorted(set(plant_parameters) - set(COEFFICIENT_FIELDS))
         if unknown or len(set(plant_parameters)) != len(plant_parameters):
@@ -598,13 +628,14 @@ class NMPC(Controller):
         equality = [bool(lo == hi) for lo, hi in zip(self._lbg, self._ubg, strict=True)]
         structure = {"structure_detection": "manual", "equality": equality, **self._structure}
         try:
-            self._nlpsol = ca.nlpsol(
-                "nmpc", self.solver, nlp, self._options(self.solver_options, structure)
-            )
+            options = self._options(self.solver_options, structure)
+            self._nlpsol = ca.nlpsol("nmpc", self.solver, nlp, options)
         except RuntimeError as err:
             raise RuntimeError(
                 f"NMPC: CasADi could not build the {self.solver} solver: {_casadi_reason(err)}"
             ) from err
+        if self.jit:
+            self._nlpsol = compiled_nlpsol(ca, self._nlpsol, "ballbeam_nmpc", self.solver, options)
 
     def _options(self, extra: Mapping[str, Any], structure: dict[str, Any]) -> dict[str, Any]:
         """The solver's options: silent, bounded iterations, warm-start friendly, plus ``extra``.
@@ -707,7 +738,12 @@ class NMPC(Controller):
         f = self.state_fields
         x_prev = row[f.index("x1_prev") : f.index("x4_prev") + 1]
         u_prev = row[f.index("held_voltage")] + d_hat
-        predicted = self.estimator_model.phi(x_prev, u_prev, self.control_period, h=self._h_fine)
+        m, n = self.estimator_model, self._ticks
+        # BallBeamModel.phi(x_prev, u_prev, control_period, h=_h_fine) on the env's integrator
+        predicted = self._integrate(
+            m.code, *x_prev, u_prev, 0, n, (0, n, 0.0), m.c, m.omega, self._h_fine,
+            m.params.x3_stop,
+        )[:_NX]  # fmt: skip
         gamma = self._gamma(x_prev, u_prev, self._plant_values).full().ravel()
         error = np.asarray(x) - np.asarray(predicted)
         step = self.estimator_gain * float(gamma @ error) / float(gamma @ gamma)
@@ -865,7 +901,7 @@ class NMPC(Controller):
     def __repr__(self) -> str:
         return (
             f"NMPC(dt={self.dt}, control_period={self.control_period}, horizon={self.horizon}, "
-            f"solver={self.solver!r})"
+            f"solver={self.solver!r}, jit={self.jit})"
         )
 
 

@@ -22,6 +22,7 @@ import importlib.util
 import os
 import platform
 import sys
+import time
 
 import numpy as np
 from tqdm import tqdm
@@ -332,16 +333,18 @@ def nmpc_section(repeats: int) -> None:
 def suites_section(repeats: int) -> None:
     """The ``test`` suite for every registered policy on the process pool (issue 21's target).
 
+    The NMPCs run on compiled code (``jit=True``: the same voltages to the bit); their compile
+    (once per configuration, then loaded from the on-disk cache) is timed apart, before the suite.
     The oracle is not run here: it is computed once per suite version and stored
-    (:mod:`ballbeam_gym.lab.oracle`); the line for it is the cost of recomputing it, measured on
-    the first few episodes and scaled to the suite.
+    (:mod:`ballbeam_gym.lab.oracle`).
     """
     from ballbeam_gym.lab.resolve import builtin_names, expand_families
     from ballbeam_gym.lab.suites import get_suite
 
     specs = expand_families(builtin_names())
-    slow = [s for s in specs if s.startswith("nmpc")]  # the NMPC and its tuned configuration
-    fast = [s for s in specs if s not in slow]
+    nmpcs = [s for s in specs if s.startswith("nmpc")]  # the NMPC and its tuned configuration
+    fast = [s for s in specs if s not in nmpcs]
+    compiled = [f"{s}:jit=True" for s in nmpcs]
     n = len(get_suite("test").episodes)
     print(
         f"## The test suite ({n} episodes) for every built-in policy, 2 workers "
@@ -350,12 +353,15 @@ def suites_section(repeats: int) -> None:
     print(f"(Pendulum-v1 step in this run: {pendulum_step_time() * 1e6:.1f} us)")
     print("| policies | wall time (s) |")
     print("|---|---|")
+    start = time.perf_counter()
+    for spec in compiled:
+        registry.make(spec.split(":")[0], jit=True)  # compiles, or loads from the cache
+    print(f"| compiling {' '.join(nmpcs)} (once, cached) | {time.perf_counter() - start:.0f} |")
     total = suite_wall_time(fast, "test")
     print(f"| {' '.join(fast)} | {total:.0f} |")
-    for spec in slow:
-        t = suite_wall_time([spec], "test")
-        total += t
-        print(f"| {spec} | {t:.0f} |")
+    t = suite_wall_time(compiled, "test")
+    total += t
+    print(f"| {' '.join(compiled)} | {t:.0f} |")
     print(f"| all built-in policies | {total:.0f} |")
     print("| the oracle | stored (ballbeam_gym/lab/oracle_results/test.json) |")
     print()
