@@ -824,18 +824,23 @@ class NMPC(Controller):
 
     def _row(self, obs: list[float], state: list[float]) -> tuple[Any, ...]:
         """One env step of one row, on floats: hold, or estimate, solve and hold anew."""
-        x1, x2, x3, x4, y_d = obs[:5]
         row = list(state)
-        f = self.state_fields
         w0 = self._window
         row[w0] += 1.0
-        row[w0 + 1] += x1
-        row[w0 + 2] += x2
-        row[w0 + 3] += x4
-        initialised, count = row[0], row[1]
-        if initialised > 0.5 and count > 0.5:
-            row[1] = count - 1.0
+        row[w0 + 1] += obs[0]
+        row[w0 + 2] += obs[1]
+        row[w0 + 3] += obs[3]
+        if row[0] > 0.5 and row[1] > 0.5:  # initialised, and a hold count left
+            row[1] -= 1.0
             return (row[2], *row)
+        return self._decide(obs, row)
+
+    def _decide(self, obs: list[float], row: list[float]) -> tuple[Any, ...]:
+        """A decision of one row whose window already holds this step's sample: ``(u, *row)``."""
+        x1, x2, x3, x4, y_d = obs[:5]
+        f = self.state_fields
+        w0 = self._window
+        initialised = row[0]
         if self.measurement == "mean":
             n = row[w0]
             x = [row[w0 + 1] / n, row[w0 + 2] / n, x3, row[w0 + 3] / n]
@@ -877,9 +882,24 @@ class NMPC(Controller):
         return min(max(u, -self.u_max), self.u_max) if math.isfinite(u) else 0.0
 
     def _act(self, obs: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A batch: the rows are solved one after the other."""
-        out = [self._row(o, r) for o, r in zip(obs.tolist(), rows.tolist(), strict=True)]
-        return np.array([o[0] for o in out]), np.array([o[1:] for o in out], dtype=np.float64)
+        """A batch: the holding rows at once, the deciding ones one after the other.
+
+        The held rows' window sums and counts are :meth:`_row`'s on floats, in NumPy.
+        """
+        rows = np.array(rows, dtype=np.float64)
+        w0 = self._window
+        rows[:, w0] += 1.0
+        rows[:, w0 + 1] += obs[:, 0]
+        rows[:, w0 + 2] += obs[:, 1]
+        rows[:, w0 + 3] += obs[:, 3]
+        held = (rows[:, 0] > 0.5) & (rows[:, 1] > 0.5)
+        rows[held, 1] -= 1.0
+        u = rows[:, 2].copy()
+        for i in np.flatnonzero(~held).tolist():
+            out = self._decide(obs[i].tolist(), rows[i].tolist())
+            u[i] = out[0]
+            rows[i] = out[1:]
+        return u, rows
 
     def solution(self, state: np.ndarray, row: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """The last predicted trajectory of a row of ``state``.

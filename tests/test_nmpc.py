@@ -141,6 +141,28 @@ def test_batch_equals_separate_single_calls_row_by_row(ctrl20):
     assert np.all(named["has_guess"] == 1.0) and np.all(named["status"] == 1.0)
 
 
+def test_a_batch_at_1_ms_holds_and_decides_as_single_rows_do_to_the_bit():
+    """Rows out of phase (one starts late): some hold while others decide, in the same call."""
+    ctrl = NMPC(horizon=3, rk4_substeps=1)
+    obs = _observations(3, seed=2)
+    batch_state, single_states = None, [None] * 3
+    rng = np.random.default_rng(3)
+    decided_apart = 0
+    for step in range(60):
+        obs = obs + rng.normal(0, [0.001, 0.005, 0.001, 0.01, 0.0], size=obs.shape).astype(
+            np.float32
+        )
+        starts = np.array([step == 0, step == 0, step in (0, 7)])
+        ab, batch_state = ctrl.predict(obs, batch_state, episode_start=starts)
+        for i in range(3):
+            a, single_states[i] = ctrl.predict(obs[i], single_states[i], episode_start=starts[i])
+            assert_array_equal(ab[i], a[0])
+            assert_array_equal(batch_state[i], single_states[i][0])
+        hold = ctrl.state_dict(batch_state)["hold_count"]
+        decided_apart += int(hold[0] == ctrl.hold - 1) != int(hold[2] == ctrl.hold - 1)
+    assert decided_apart >= 4  # the rows did decide at different steps
+
+
 def test_episode_start_reinitialises_only_its_rows(ctrl20):
     obs = _observations(4)
     _, state = ctrl20.predict(obs)
