@@ -223,7 +223,7 @@ class NMPC(Controller):
     **Compiled code.** With ``jit=True`` the NLP's functions (cost, constraints, their Jacobian
     and the Lagrangian's Hessian, three quarters of a solve's time on CasADi's virtual machine)
     run as C compiled by the machine's C compiler, built once per problem and kept in an on-disk
-    cache (:mod:`ballbeam_gym.controllers._compiled`: the cache's place, its key, the compiler).
+    cache (``ballbeam_gym.controllers._compiled``: the cache's place, its key, the compiler).
     The generated code performs the virtual machine's operations in its order, so the voltages
     are the same to the bit (compared over a 4000-step episode on this project's machine, and on
     every test run on a small problem); a solve of the default NMPC takes about 1.1 ms against
