@@ -145,3 +145,30 @@ def test_the_estimator_on_numba_gives_the_python_voltages_to_the_bit():
 def test_a_bad_backend_is_refused_by_name():
     with pytest.raises(ValueError, match=r"unknown backend 'gpu'; valid backends are"):
         NMPC(backend="gpu", **SMALL)
+
+
+def test_compare_with_a_compiled_nmpc_spec_on_the_default_executor(tmp_path):
+    """As a user runs it: the spec turns jit on, the parent compiles, the workers load the cache."""
+    import csv
+    import sys
+
+    cache = tmp_path / "cache"
+    env = {**os.environ, "BALLBEAM_CACHE_DIR": str(cache)}
+    spec = "small=nmpc:jit=True:horizon=2:rk4_substeps=1"
+    plain = "plain=nmpc:horizon=2:rk4_substeps=1"
+    done = subprocess.run(
+        [sys.executable, "-m", "ballbeam_gym.lab", "compare", "--suite", "paper", "--policy",
+         spec, plain, "--seconds", "1", "--out", str(tmp_path / "r"), "--no-figures",
+         "--no-timing", "--jobs", "2"],
+        capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert len(list((cache / "casadi").glob("*.so"))) == 1
+    with open(tmp_path / "r" / "episodes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    by_policy = {}
+    for row in rows:
+        metrics = {k: v for k, v in row.items() if k not in ("policy", "label")}
+        by_policy.setdefault(row["policy"], []).append(metrics)
+    assert set(by_policy) == {"small", "plain"} and len(by_policy["small"]) >= 4
+    assert by_policy["small"] == by_policy["plain"]  # the same episodes, to the last digit
