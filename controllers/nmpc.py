@@ -226,7 +226,7 @@ class NMPC(Controller):
     cache (``ballbeam_gym.controllers._compiled``: the cache's place, its key, the compiler).
     The generated code performs the virtual machine's operations in its order, so the voltages
     are the same to the bit (compared over a 4000-step episode on this project's machine, and on
-    every test run on a small problem); a solve of the default NMPC takes about 1.1 ms against
+    every test run on a small problem); a solve of the default NMPC takes about 1.0 ms against
     4.8 ms. The first construction of a problem compiles it: about 25 s for the default NMPC
     (gcc -O1; the horizon and the weights are part of the problem, so each configuration
     compiles once), milliseconds from the cache afterwards. Off by default, so that building an
