@@ -123,10 +123,15 @@ def policies_section(repeats: int) -> None:
     print("|---|---|---|---|---|---|")
     names = registry.families()
     if importlib.util.find_spec("casadi") is not None:
-        names.append("nmpc")
+        names += ["nmpc", "nmpc:jit=True"]  # interpreted, and on compiled code (compiles once)
     for name in _bar(names, "policies"):
-        seeds = registry.family_seeds(name)
-        policy = registry.make(name, seed=seeds[0]) if seeds else registry.make(name)
+        seeds = registry.family_seeds(name) if ":" not in name else ()
+        if seeds:
+            policy = registry.make(name, seed=seeds[0])
+        elif name == "nmpc:jit=True":
+            policy = registry.make("nmpc", jit=True)
+        else:
+            policy = registry.make(name)
         period = getattr(policy, "hold", None) or round(
             getattr(policy, "control_period", 0.001) / 0.001
         )
