@@ -407,3 +407,31 @@ def test_sweep_is_reproducible_and_its_intervals_contain_the_rates():
     for _, _, m, rate, low, high in summary["bins"]:
         if m:
             assert low <= rate <= high
+
+
+def test_a_policy_run_alone_is_split_so_that_every_worker_gets_a_share():
+    """240 episodes in groups of 191 and 49: on 2 workers at most 120 per task, on 1 the groups."""
+
+    class Recording(SerialExecutor):
+        def __init__(self, workers):
+            self.workers, self.sizes = workers, []
+
+        def map(self, fn, tasks, on_result=None):
+            self.sizes.append(sorted((len(t[1]) for t in tasks), reverse=True))
+            return super().map(fn, tasks, on_result)
+
+    suite = get_suite("test")
+    short = dataclasses.replace(
+        suite, episodes=tuple(dataclasses.replace(e, seconds=0.05) for e in suite.episodes)
+    )
+    results = {}
+    for workers in (1, 2):
+        executor = Recording(workers)
+        results[workers] = runner.evaluate(["lqr"], [short], executor=executor)
+        assert sum(executor.sizes[0]) == len(suite.episodes)
+        if workers == 1:
+            assert executor.sizes[0] == [191, 49]
+        else:
+            assert max(executor.sizes[0]) <= 120 and executor.sizes[0] == [120, 71, 49]
+    one, two = results[1][("lqr", "test")], results[2][("lqr", "test")]
+    assert [r.metrics for r in one] == [r.metrics for r in two]

@@ -45,7 +45,9 @@ class PolicyRunError(RuntimeError):
     """A policy failed in a run; the message names the spec, the suite, the episode and the step."""
 
 
-#: Rows per vector-env run of a batched policy: fixed, so the results never depend on scheduling.
+#: The most rows per vector-env run of a batched policy. A run takes at most a worker's share of
+#: a suite (:func:`evaluate`); the results do not depend on it (a row's trajectory is the same in
+#: any batch, and the comparison's files are the same bytes on one worker and on two: tested).
 CHUNK = 200
 #: The policy state columns the metrics read (the others are recorded only with ``record=True``).
 _METRIC_DIAGNOSTICS = ("f", "f_infeasible", "fallbacks")
@@ -320,7 +322,10 @@ def evaluate(
             suite = get_suite(item) if isinstance(item, str) else item
             keep = bool(record(suite.name)) if record else False
             if batched is None or batched.get(spec, True):
-                chunks = _chunks(suite.episodes)
+                # at most a worker's share of the suite per chunk, so that a policy run alone
+                # keeps every worker busy (240 episodes on 2 workers: 120 + 71 + 49, not 191 + 49)
+                share = -(-len(suite.episodes) // max(1, executor.workers))
+                chunks = _chunks(suite.episodes, min(CHUNK, max(1, share)))
             else:  # one observation at a time: spread the episodes over the workers
                 chunks = [[e] for e in suite.episodes]
             tasks += [
