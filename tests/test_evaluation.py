@@ -410,7 +410,8 @@ def test_sweep_is_reproducible_and_its_intervals_contain_the_rates():
 
 
 def test_a_policy_run_alone_is_split_so_that_every_worker_gets_a_share():
-    """240 episodes in groups of 191 and 49: on 2 workers at most 120 per task, on 1 the groups."""
+    """240 episodes in groups of 191 and 49: alone on 2 workers at most 120 per task; on 1
+    worker, or with enough tasks to go round (two policies), chunks of up to 200 rows."""
 
     class Recording(SerialExecutor):
         def __init__(self, workers):
@@ -435,3 +436,7 @@ def test_a_policy_run_alone_is_split_so_that_every_worker_gets_a_share():
             assert max(executor.sizes[0]) <= 120 and executor.sizes[0] == [120, 71, 49]
     one, two = results[1][("lqr", "test")], results[2][("lqr", "test")]
     assert [r.metrics for r in one] == [r.metrics for r in two]
+    executor = Recording(2)
+    both = runner.evaluate(["lqr", "smc"], [short], executor=executor)
+    assert executor.sizes[0] == [191, 191, 49, 49]
+    assert [r.metrics for r in both[("lqr", "test")]] == [r.metrics for r in one]

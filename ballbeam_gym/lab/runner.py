@@ -45,8 +45,8 @@ class PolicyRunError(RuntimeError):
     """A policy failed in a run; the message names the spec, the suite, the episode and the step."""
 
 
-#: The most rows per vector-env run of a batched policy. A run takes at most a worker's share of
-#: a suite (:func:`evaluate`); the results do not depend on it (a row's trajectory is the same in
+#: The most rows per vector-env run of a batched policy (fewer when a run would leave workers
+#: idle; :func:`evaluate`); the results do not depend on it (a row's trajectory is the same in
 #: any batch, and the comparison's files are the same bytes on one worker and on two: tested).
 CHUNK = 200
 #: The policy state columns the metrics read (the others are recorded only with ``record=True``).
@@ -317,21 +317,28 @@ def evaluate(
     token = new_token()
     tasks: list[tuple[str, list[Episode], str, bool, str, str, dict[str, Any]]] = []
     names: list[str] = []
-    for spec in specs:
-        for item in suites:
-            suite = get_suite(item) if isinstance(item, str) else item
-            keep = bool(record(suite.name)) if record else False
-            if batched is None or batched.get(spec, True):
-                # at most a worker's share of the suite per chunk, so that a policy run alone
-                # keeps every worker busy (240 episodes on 2 workers: 120 + 71 + 49, not 191 + 49)
-                share = -(-len(suite.episodes) // max(1, executor.workers))
-                chunks = _chunks(suite.episodes, min(CHUNK, max(1, share)))
-            else:  # one observation at a time: spread the episodes over the workers
-                chunks = [[e] for e in suite.episodes]
-            tasks += [
-                (spec, c, suite.success, keep, token, suite.name, suite.env_kwargs) for c in chunks
-            ]
-            names += [suite.name] * len(chunks)
+    resolved = [get_suite(item) if isinstance(item, str) else item for item in suites]
+    pairs = [(spec, suite) for spec in specs for suite in resolved]
+    workers = max(1, executor.workers)
+
+    def chunks_of(spec: str, suite: Suite, share: bool) -> list[list[Episode]]:
+        if batched is not None and not batched.get(spec, True):
+            return [[e] for e in suite.episodes]  # one observation at a time: spread them
+        size = min(CHUNK, -(-len(suite.episodes) // workers)) if share else CHUNK
+        return _chunks(suite.episodes, size)
+
+    # Fewer chunks than twice the workers (a policy run alone): each at most a worker's share of
+    # its suite, so that no worker idles while another runs a large one (240 episodes on 2
+    # workers: 120 + 71 + 49, not 191 + 49). With more, chunks of CHUNK: a chunk costs a step's
+    # overhead at every step, whatever its rows.
+    share = workers > 1 and sum(len(chunks_of(p, s, False)) for p, s in pairs) < 2 * workers
+    for spec, suite in pairs:
+        keep = bool(record(suite.name)) if record else False
+        chunks = chunks_of(spec, suite, share)
+        tasks += [
+            (spec, c, suite.success, keep, token, suite.name, suite.env_kwargs) for c in chunks
+        ]
+        names += [suite.name] * len(chunks)
     # Longest tasks first keeps the workers busy to the end; the results are put back in order.
     order = sorted(range(len(tasks)), key=lambda i: -len(tasks[i][1]))
     totals: dict[tuple[str, str], int] = {}
