@@ -410,8 +410,8 @@ def test_sweep_is_reproducible_and_its_intervals_contain_the_rates():
 
 
 def test_a_policy_run_alone_is_split_so_that_every_worker_gets_a_share():
-    """240 episodes in groups of 191 and 49: alone on 2 workers at most 120 per task; on 1
-    worker, or with enough tasks to go round (two policies), chunks of up to 200 rows."""
+    """240 episodes in groups of 191 and 49: one or two policies on 2 workers at most 120 per
+    task; on 1 worker, or with enough tasks to go round (four policies), up to 200 rows."""
 
     class Recording(SerialExecutor):
         def __init__(self, workers):
@@ -438,5 +438,9 @@ def test_a_policy_run_alone_is_split_so_that_every_worker_gets_a_share():
     assert [r.metrics for r in one] == [r.metrics for r in two]
     executor = Recording(2)
     both = runner.evaluate(["lqr", "smc"], [short], executor=executor)
-    assert executor.sizes[0] == [191, 191, 49, 49]
-    assert [r.metrics for r in both[("lqr", "test")]] == [r.metrics for r in one]
+    assert executor.sizes[0] == [120, 120, 71, 71, 49, 49]
+    executor = Recording(2)
+    four = runner.evaluate(["lqr", "smc", "dsc", "tsfadsc"], [short], executor=executor)
+    assert executor.sizes[0] == [191] * 4 + [49] * 4
+    for run in (both, four):
+        assert [r.metrics for r in run[("lqr", "test")]] == [r.metrics for r in one]

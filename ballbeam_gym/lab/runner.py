@@ -327,11 +327,11 @@ def evaluate(
         size = min(CHUNK, -(-len(suite.episodes) // workers)) if share else CHUNK
         return _chunks(suite.episodes, size)
 
-    # Fewer chunks than twice the workers (a policy run alone): each at most a worker's share of
-    # its suite, so that no worker idles while another runs a large one (240 episodes on 2
+    # Fewer than four chunks per worker (a policy or two run alone): each at most a worker's share
+    # of its suite, so that no worker idles while another runs a large one (240 episodes on 2
     # workers: 120 + 71 + 49, not 191 + 49). With more, chunks of CHUNK: a chunk costs a step's
     # overhead at every step, whatever its rows.
-    share = workers > 1 and sum(len(chunks_of(p, s, False)) for p, s in pairs) < 2 * workers
+    share = workers > 1 and sum(len(chunks_of(p, s, False)) for p, s in pairs) < 4 * workers
     for spec, suite in pairs:
         keep = bool(record(suite.name)) if record else False
         chunks = chunks_of(spec, suite, share)
