@@ -331,10 +331,12 @@ def evaluate(
     # of its suite, so that no worker idles while another runs a large one (240 episodes on 2
     # workers: 120 + 71 + 49, not 191 + 49). With more, chunks of CHUNK: a chunk costs a step's
     # overhead at every step, whatever its rows.
-    share = workers > 1 and sum(len(chunks_of(p, s, False)) for p, s in pairs) < 4 * workers
-    for spec, suite in pairs:
+    plain = [chunks_of(spec, suite, False) for spec, suite in pairs]
+    share = workers > 1 and sum(map(len, plain)) < 4 * workers
+    for (spec, suite), chunks in zip(pairs, plain, strict=True):
         keep = bool(record(suite.name)) if record else False
-        chunks = chunks_of(spec, suite, share)
+        if share:
+            chunks = chunks_of(spec, suite, True)
         tasks += [
             (spec, c, suite.success, keep, token, suite.name, suite.env_kwargs) for c in chunks
         ]
