@@ -602,19 +602,18 @@ class AgentPolicy(Policy):
     def network(self, x: np.ndarray) -> np.ndarray:
         """The normalised action in [-1, 1] for inputs ``(n, input_size)``.
 
-        Row by row (matrix-vector products), so that a row's action does not depend on the
-        batch it came in: BLAS sums a matrix product's terms in an order that does.
+        One matrix-vector product per row and layer (a stacked ``matmul`` of each layer's matrix
+        with every row as a column), so that a row's action does not depend on the batch it came
+        in: BLAS sums a matrix-matrix product's terms in an order that does.
         """
         act = ACTIVATIONS[self.activation]
         last = len(self.weights) - 1
-        out = np.empty(len(x))
-        for r, row in enumerate(np.asarray(x, dtype=np.float64)):
-            h = row
-            for i, (w, b) in enumerate(self.weights):
-                h = w @ h + b
-                if i < last:
-                    h = act(h)
-            out[r] = h[0]
+        h = np.asarray(x, dtype=np.float64)
+        for i, (w, b) in enumerate(self.weights):
+            h = np.matmul(w, h[:, :, None])[:, :, 0] + b
+            if i < last:
+                h = act(h)
+        out = h[:, 0]
         if self.squash == "clip":
             return np.clip(out, -1.0, 1.0)
         if self.pre_squash_clip is not None:

@@ -835,10 +835,12 @@ class RigVectorWrapper(_SensorSettings, _ActuatorSettings, VectorWrapper):
         if not self._noisy:
             return None
         rngs = self._base._rngs
-        index = np.arange(self.num_envs) if rows is None else np.asarray(rows)
-        return self.position_noise_std * np.array(
-            [rngs[i].standard_normal() if self._row_noisy[i] else 0.0 for i in index]
-        )
+        index = np.arange(self.num_envs) if rows is None else np.asarray(rows, dtype=np.int64)
+        noisy = self._row_noisy[index]
+        samples = np.zeros(len(index))
+        # one Python call per noisy row is the price of a generator per row (the single env's)
+        samples[noisy] = [rngs[i].standard_normal() for i in index[noisy].tolist()]
+        return self.position_noise_std * samples
 
     def _angles(self, x3: np.ndarray) -> np.ndarray:
         if self._encoder is None:

@@ -208,6 +208,24 @@ def test_batched_predict_equals_row_by_row(kind):
     assert policy.state_dict(state).keys() == set(policy.state_fields)
 
 
+@pytest.mark.parametrize("activation", ["relu", "tanh"])
+def test_a_rows_action_does_not_depend_on_its_batch(activation):
+    """The network's rows are matrix-vector products: each row equals itself alone, bit for bit."""
+    rng = np.random.default_rng(3)
+    spec = AgentSpec()
+    width = AgentInterface(spec, 0.001).input_size
+    # the dagger agents' hidden widths: a BLAS matrix product sums these in another order
+    sizes = [width, 256, 256, 1]
+    weights = [(rng.normal(0.0, 0.2, (o, i)), rng.normal(0.0, 0.1, o))
+               for i, o in itertools.pairwise(sizes)]  # fmt: skip
+    policy = AgentPolicy(weights, activation, spec, squash="tanh")
+    x = rng.normal(0.0, 1.0, (203, width))
+    batch = policy.network(x)
+    alone = np.array([policy.network(x[i : i + 1])[0] for i in range(len(x))])
+    assert_array_equal(batch, alone)
+    assert_array_equal(policy.network(x[57:190]), batch[57:190])
+
+
 @pytest.mark.parametrize("kind", sorted(SPECS))
 def test_training_env_computes_what_the_policy_runs(kind):
     """The training env driven by the exported network gives the rollout's decisions, bit for bit."""
