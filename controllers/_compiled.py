@@ -3,8 +3,9 @@
 CasADi evaluates an expanded NLP's functions (the cost, the constraints, their Jacobian and the
 Lagrangian's Hessian) on its virtual machine; for :class:`~ballbeam_gym.controllers.nmpc.NMPC`
 that is three quarters of a solve. :func:`compiled_nlpsol` writes those functions out as C
-(what ``Function.generate_dependencies`` writes), compiles them into a shared library and builds the same
-solver on it (``nlpsol(name, plugin, "library.so")``). The generated code performs the virtual
+(what ``Function.generate_dependencies`` writes), and any other functions of the problem beside them
+(the NMPC's estimator's Gamma and its model step), compiles them into one shared library and
+builds the same solver on it (``nlpsol(name, plugin, "library.so")``). The generated code performs the virtual
 machine's operations in its order, and the C compiler is called without ``-ffast-math`` (no
 reassociation, no fused multiply-adds on a baseline x86-64 target), so the solver's iterates are
 the same numbers: the NMPC's voltages were equal to the bit over a 4000-step episode on this
@@ -91,29 +92,18 @@ def _writable(directory: Path) -> Path:
     return directory
 
 
-def compiled_nlpsol(ca: Any, solver: Any, name: str, plugin: str, options: dict[str, Any]) -> Any:
-    """``solver`` rebuilt on compiled C: the same problem, plugin and options.
-
-    Args:
-        ca: the ``casadi`` module.
-        solver: an ``nlpsol`` built on an expanded (SX) problem.
-        name: the new solver's name.
-        plugin: its plugin (``"fatrop"``, ``"ipopt"``, ``"sqpmethod"``).
-        options: its options (``expand`` is dropped: the library is already the expanded code).
-
-    Returns:
-        The solver on the library, loaded from the cache or compiled into it first.
+def _library(ca: Any, functions: list[Any], name: str) -> Path:
+    """The shared library of ``functions`` (and what they call) as C: from the cache, or compiled.
 
     Raises:
         RuntimeError: without a C compiler, or when it fails (with the end of its output).
     """
     cc = compiler()
     with tempfile.TemporaryDirectory(prefix="ballbeam-casadi-src-") as work:
-        # what solver.generate_dependencies writes, but into `work`, not the working directory
+        # what Function.generate_dependencies writes, but into `work`, not the working directory
         generator = ca.CodeGenerator(name, {"with_header": False})
-        generator.add(solver.oracle())
-        for dependency in solver.get_function():
-            generator.add(solver.get_function(dependency))
+        for function in functions:
+            generator.add(function)
         source = Path(generator.generate(f"{work}{os.sep}"))
         digest = hashlib.sha256(source.read_bytes())
         digest.update(repr((cc, CC_FLAGS, ca.__version__)).encode())
@@ -133,5 +123,32 @@ def compiled_nlpsol(ca: Any, solver: Any, name: str, plugin: str, options: dict[
                 os.replace(partial, library)
             finally:
                 partial.unlink(missing_ok=True)
+    return library
+
+
+def compiled_nlpsol(
+    ca: Any, solver: Any, name: str, plugin: str, options: dict[str, Any], functions: Any = ()
+) -> tuple[Any, list[Any]]:
+    """``solver`` rebuilt on compiled C (the same problem, plugin and options), and ``functions``.
+
+    One library per problem: the solver's functions and ``functions`` beside them.
+
+    Args:
+        ca: the ``casadi`` module.
+        solver: an ``nlpsol`` built on an expanded (SX) problem.
+        name: the new solver's name.
+        plugin: its plugin (``"fatrop"``, ``"ipopt"``, ``"sqpmethod"``).
+        options: its options (``expand`` is dropped: the library is already the expanded code).
+        functions: further CasADi functions (SX, named apart from the solver's ``nlp_*``).
+
+    Returns:
+        ``(solver, [functions])`` on the library (``ca.external`` functions of the same names,
+        inputs and outputs), loaded from the cache or compiled into it first.
+
+    Raises:
+        RuntimeError: without a C compiler, or when it fails (with the end of its output).
+    """
+    own = [solver.oracle(), *(solver.get_function(f) for f in solver.get_function())]
+    library = str(_library(ca, [*own, *functions], name))
     rest = {k: v for k, v in options.items() if k != "expand"}
-    return ca.nlpsol(name, plugin, str(library), rest)
+    return ca.nlpsol(name, plugin, library, rest), [ca.external(f.name(), library) for f in functions]

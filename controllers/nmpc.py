@@ -17,6 +17,7 @@ import signal
 import threading
 import time
 from collections.abc import Iterator, Mapping
+from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
@@ -97,16 +98,17 @@ _HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 @contextlib.contextmanager
 def _signals_after_solve() -> Iterator[None]:
-    """Hold Ctrl-C (SIGINT) and SIGTERM while CasADi works on a decision; deliver them after.
+    """Hold Ctrl-C (SIGINT) and SIGTERM while CasADi works on decisions; deliver them after.
 
     CasADi checks for signals during a solve; when the Python handler raises there (Ctrl-C's
     ``KeyboardInterrupt``, the ``SystemExit`` of a SIGTERM handler such as the lab commands'),
     it prints ``KeyboardInterrupt``, drops the exception and finishes the solve: the program ran
     on, and a tuning run killed by SIGTERM kept tuning. Here a recording handler stands in for
-    the solve (a few microseconds; a solve takes milliseconds), and each signal that came is
-    then handed to the handler that was there before, outside CasADi: the exception is raised
-    where the caller can see it, at most one solve late. Only the main thread can set handlers;
-    elsewhere the solve runs as it is.
+    the solves (setting it costs about 20 µs; a solve takes about a millisecond), and each
+    signal that came is then handed to the handler that was there before, outside CasADi: the
+    exception is raised where the caller can see it, after the solves of the step (a batch's
+    deciding rows, one after the other: a fifth of a second for 200 rows). Only the main thread
+    can set handlers; elsewhere the solves run as they are.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -136,6 +138,67 @@ def _status_of(stats: dict[str, Any]) -> int:
         return _SOLVED
     text = f"{stats.get('unified_return_status', '')} {stats.get('return_status', '')}".lower()
     return _INFEASIBLE if "infeasib" in text else _NOT_CONVERGED
+
+
+class _Buffered:
+    """A CasADi function evaluated through its ``FunctionBuffer``: NumPy arrays in, NumPy out.
+
+    A call from Python converts every input and output between NumPy and CasADi matrices: 40-50
+    µs for a small function, about 130 µs of a solve of the default NMPC. Through the buffer the
+    function reads and writes arrays that live here, in place; the evaluation is the same (the
+    same numbers: tests/test_nmpc.py), for about 1 µs of overhead. Dense inputs and outputs only.
+
+    Args:
+        function: the CasADi function.
+    """
+
+    def __init__(self, function: Any) -> None:
+        for i in range(function.n_in()):
+            if not function.sparsity_in(i).is_dense():
+                raise ValueError(f"{function.name()}: input {function.name_in(i)} is not dense")
+        for i in range(function.n_out()):
+            if not function.sparsity_out(i).is_dense():
+                raise ValueError(f"{function.name()}: output {function.name_out(i)} is not dense")
+        self.function = function
+        #: The inputs by name, as the next evaluation reads them (the buffer holds their memory:
+        #: write into them, :meth:`set`, never replace them).
+        self.inputs = MappingProxyType(
+            {function.name_in(i): np.zeros(function.nnz_in(i)) for i in range(function.n_in())}
+        )
+        #: The outputs by name, as the last evaluation wrote them (overwritten by the next).
+        self.outputs = MappingProxyType(
+            {function.name_out(i): np.zeros(function.nnz_out(i)) for i in range(function.n_out())}
+        )
+        self._buffer, self._trigger = function.buffer()
+        for i, array in enumerate(self.inputs.values()):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(self.outputs.values()):
+            self._buffer.set_res(i, memoryview(array))
+
+    def set(self, **inputs: Any) -> None:
+        """Write ``inputs`` (by name) for the next evaluations."""
+        for name, value in inputs.items():
+            self.inputs[name][:] = value
+
+    def __call__(self, **inputs: Any) -> Mapping[str, np.ndarray]:
+        """Evaluate with ``inputs`` (by name) set; the others keep their last values.
+
+        Returns:
+            :attr:`outputs` (the arrays themselves: copy what must outlive the next call).
+
+        Raises:
+            RuntimeError: when the evaluation fails.
+        """
+        self.set(**inputs)
+        self._trigger()
+        code = self._buffer.ret()
+        if code != 0:
+            raise RuntimeError(f"{self.function.name()} failed (return code {code})")
+        return self.outputs
+
+    def stats(self) -> dict[str, Any]:
+        """The statistics of the last evaluation (a solver's iterations and return status)."""
+        return dict(self._buffer.stats())
 
 
 class NMPC(Controller):
@@ -221,8 +284,9 @@ class NMPC(Controller):
     remain selectable; every solver is silenced.
 
     **Compiled code.** With ``jit=True`` the NLP's functions (cost, constraints, their Jacobian
-    and the Lagrangian's Hessian, three quarters of a solve's time on CasADi's virtual machine)
-    run as C compiled by the machine's C compiler, built once per problem and kept in an on-disk
+    and the Lagrangian's Hessian, three quarters of a solve's time on CasADi's virtual machine),
+    and the estimator's Gamma and the model step of a cold start, run as C compiled by the
+    machine's C compiler, built once per problem and kept in an on-disk
     cache (``ballbeam_gym.controllers._compiled``: the cache's place, its key, the compiler).
     The generated code performs the virtual machine's operations in its order, so the voltages
     are the same to the bit (compared over a 4000-step episode on this project's machine, and on
@@ -521,8 +585,10 @@ class NMPC(Controller):
             return phi_p(xk, uk, pp) if names else phi_p(xk, uk)
 
         x_next = step(x, u)
-        self._gamma = ca.Function("gamma", [x, u, pp], [ca.jacobian(x_next, u)])
-        self._phi_num = ca.Function("phi_num", [x, u, pp], [x_next])
+        self._gamma = ca.Function(
+            "nmpc_gamma", [x, u, pp], [ca.jacobian(x_next, u)], ["x", "u", "p"], ["gamma"]
+        )
+        self._phi_num = ca.Function("nmpc_phi", [x, u, pp], [x_next])
         jac = ca.Function(
             "linearisation", [x, u, pp], [ca.jacobian(x_next, x), ca.jacobian(x_next, u)]
         )
@@ -635,7 +701,15 @@ class NMPC(Controller):
                 f"NMPC: CasADi could not build the {self.solver} solver: {_casadi_reason(err)}"
             ) from err
         if self.jit:
-            self._nlpsol = compiled_nlpsol(ca, self._nlpsol, "ballbeam_nmpc", self.solver, options)
+            self._nlpsol, (self._gamma, self._phi_num) = compiled_nlpsol(
+                ca, self._nlpsol, "ballbeam_nmpc", self.solver, options,
+                functions=[self._gamma, self._phi_num],
+            )  # fmt: skip
+        # Called through buffers: the bounds written once, the multipliers' starts left at 0 (as
+        # a call that does not give them), Gamma's inputs and output as arrays.
+        self._solver = _Buffered(self._nlpsol)
+        self._solver.set(lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
+        self._gamma_buffer = _Buffered(self._gamma)
 
     def _options(self, extra: Mapping[str, Any], structure: dict[str, Any]) -> dict[str, Any]:
         """The solver's options: silent, bounded iterations, warm-start friendly, plus ``extra``.
@@ -744,7 +818,7 @@ class NMPC(Controller):
             m.code, *x_prev, u_prev, 0, n, (0, n, 0.0), m.c, m.omega, self._h_fine,
             m.params.x3_stop,
         )[:_NX]  # fmt: skip
-        gamma = self._gamma(x_prev, u_prev, self._plant_values).full().ravel()
+        gamma = self._gamma_buffer(x=x_prev, u=u_prev, p=self._plant_values)["gamma"]
         error = np.asarray(x) - np.asarray(predicted)
         step = self.estimator_gain * float(gamma @ error) / float(gamma @ gamma)
         if not math.isfinite(step):
@@ -793,11 +867,8 @@ class NMPC(Controller):
         guess = self._guess(x0, float(refs[0, 0]), d_hat, row)
         start = time.perf_counter()
         try:
-            sol = self._nlpsol(
-                x0=guess, p=np.r_[x0, d_hat, refs.ravel(), self._plant_values],
-                lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg,
-            )  # fmt: skip
-            stats = self._nlpsol.stats()
+            sol = self._solver(x0=guess, p=np.r_[x0, d_hat, refs.ravel(), self._plant_values])
+            stats = self._solver.stats()
         except RuntimeError:
             sol, stats = None, {"success": False, "return_status": "exception"}
         if self.solve_log is not None:
@@ -805,7 +876,7 @@ class NMPC(Controller):
         iterations = float(stats.get("iter_count", 0))
         if sol is None:
             return _ERROR, iterations, None
-        w = sol["x"].full().ravel()
+        w = np.array(sol["x"])
         status = _status_of(stats)
         if status == _SOLVED and not np.isfinite(w).all():
             status = _ERROR
@@ -833,10 +904,17 @@ class NMPC(Controller):
         if row[0] > 0.5 and row[1] > 0.5:  # initialised, and a hold count left
             row[1] -= 1.0
             return (row[2], *row)
-        return self._decide(obs, row)
+        with _signals_after_solve():
+            return self._decide(obs, row)
 
     def _decide(self, obs: list[float], row: list[float]) -> tuple[Any, ...]:
-        """A decision of one row whose window already holds this step's sample: ``(u, *row)``."""
+        """A decision of one row whose window already holds this step's sample: ``(u, *row)``.
+
+        Every CasADi call of a decision (the estimate, the guess, the solve, its solution) must
+        run inside :func:`_signals_after_solve`, not the solve alone: a CasADi call outside the
+        hold may drop a Ctrl-C. The callers hold the signals, :meth:`_act` once for all the
+        rows that decide at a step.
+        """
         x1, x2, x3, x4, y_d = obs[:5]
         f = self.state_fields
         w0 = self._window
@@ -848,12 +926,9 @@ class NMPC(Controller):
             x = [x1, x2, x3, x4]
         row[w0 : w0 + 4] = [0.0, 0.0, 0.0, 0.0]
         d_hat = row[f.index("d_hat")]
-        # every CasADi call of a decision (the estimate, the guess, the solve, its solution) holds
-        # the signals, not the solve alone: a CasADi call outside the hold may drop a Ctrl-C
-        with _signals_after_solve():
-            if initialised > 0.5:
-                d_hat = self._estimate(x, d_hat, row)
-            status, iterations, w = self._solve(x, self.reference_nodes(obs), d_hat, row)
+        if initialised > 0.5:
+            d_hat = self._estimate(x, d_hat, row)
+        status, iterations, w = self._solve(x, self.reference_nodes(obs), d_hat, row)
         if w is None:
             u = self._fallback_voltage(x, y_d, d_hat)
             row[f.index("fallbacks")] += 1.0
@@ -895,10 +970,13 @@ class NMPC(Controller):
         held = (rows[:, 0] > 0.5) & (rows[:, 1] > 0.5)
         rows[held, 1] -= 1.0
         u = rows[:, 2].copy()
-        for i in np.flatnonzero(~held).tolist():
-            out = self._decide(obs[i].tolist(), rows[i].tolist())
-            u[i] = out[0]
-            rows[i] = out[1:]
+        deciding = np.flatnonzero(~held).tolist()
+        if deciding:
+            with _signals_after_solve():  # once for the batch's decisions (see _decide)
+                for i in deciding:
+                    out = self._decide(obs[i].tolist(), rows[i].tolist())
+                    u[i] = out[0]
+                    rows[i] = out[1:]
         return u, rows
 
     def solution(self, state: np.ndarray, row: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -5,7 +5,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from ballbeam_gym.controllers import CONTROLLERS, LQR, NMPC
-from ballbeam_gym.controllers.nmpc import STATUS
+from ballbeam_gym.controllers.nmpc import STATUS, _Buffered
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
@@ -384,7 +384,7 @@ def test_an_infeasible_start_a_raising_or_a_nan_solver_fall_back(monkeypatch):
     a, s = ctrl.predict(np.array([0.2, 0.0, 0.0, 0.0, 0.2]), s)  # and it recovers, cold
     assert ctrl.state_dict(s)["status"][0] == 1.0 and ctrl.state_dict(s)["fallbacks"][0] == 1
 
-    real = ctrl._nlpsol
+    real = ctrl._solver
 
     class NaNSolver:
         def __call__(self, **kwargs):
@@ -394,17 +394,46 @@ def test_an_infeasible_start_a_raising_or_a_nan_solver_fall_back(monkeypatch):
         def stats(self):
             return {"success": True, "iter_count": 3}
 
-    monkeypatch.setattr(ctrl, "_nlpsol", NaNSolver())
+    monkeypatch.setattr(ctrl, "_solver", NaNSolver())
     a, s = ctrl.predict(obs * 0 + [0.3, 0, 0, 0, 0.2])
     assert np.isfinite(a).all() and ctrl.state_dict(s)["status"][0] == 4.0
 
     def raising(**kwargs):
         raise RuntimeError("solver crashed")
 
-    monkeypatch.setattr(ctrl, "_nlpsol", raising)
+    monkeypatch.setattr(ctrl, "_solver", raising)
     a, s = ctrl.predict(obs * 0 + [0.3, 0, 0, 0, 0.2], s)
     assert np.isfinite(a).all() and ctrl.state_dict(s)["status"][0] == 4.0
     assert ctrl.state_dict(s)["fallbacks"][0] == 2
+
+
+def test_the_buffered_solver_and_gamma_give_what_casadis_calls_give():
+    """The NMPC calls its solver and Gamma through buffers; a plain CasADi call gives the same."""
+    import casadi as ca
+
+    ctrl = NMPC(dt=0.02)
+    x = [0.22, -0.05, 0.03, 0.4]
+    buffered = ctrl._gamma_buffer(x=x, u=1.5, p=ctrl._plant_values)["gamma"].copy()
+    assert_array_equal(buffered, ctrl._gamma(x, 1.5, ctrl._plant_values).full().ravel())
+    refs = ctrl.reference_nodes([*x, 0.25, 0.0, 0.0])
+    guess = ctrl._guess(np.array(x), 0.25, 0.0, [0.0] * len(ctrl.state_fields))
+    p = np.r_[x, 0.0, refs.ravel(), ctrl._plant_values]
+    w = ctrl._solver(x0=guess, p=p)["x"].copy()
+    iterations = ctrl._solver.stats()["iter_count"]
+    plain = ctrl._nlpsol(x0=guess, p=p, lbx=ctrl._lbw, ubx=ctrl._ubw, lbg=ctrl._lbg, ubg=ctrl._ubg)
+    assert_array_equal(w, plain["x"].full().ravel())
+    assert iterations == ctrl._nlpsol.stats()["iter_count"] > 0
+    assert ctrl._solver(x0=0.0 * guess)["x"] is ctrl._solver.outputs["x"]  # p kept from before
+    assert ctrl._solver.stats()["iter_count"] > iterations  # a cold start: its own statistics
+    with pytest.raises(TypeError):
+        ctrl._solver.inputs["x0"] = guess  # the buffer holds the arrays' memory: no replacing
+    s = ca.MX.sym("s")
+    checked = _Buffered(ca.Function("f", [s], [s.attachAssert(s > 0, "s must be positive")]))
+    assert checked(i0=2.0)["o0"][0] == 2.0
+    with pytest.raises(RuntimeError, match="s must be positive"):
+        checked(i0=-1.0)
+    with pytest.raises(ValueError, match="not dense"):
+        _Buffered(ca.Function("g", [s], [ca.jacobian(ca.vertcat(s, 1), s)]))
 
 
 # --- closed loop ----------------------------------------------------------------------------------

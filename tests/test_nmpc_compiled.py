@@ -66,7 +66,8 @@ def test_compiled_nmpc_gives_the_same_voltages_to_the_bit(cache, monkeypatch, so
     compiled = NMPC(solver=solver, jit=True, **SMALL)
     assert compiled.jit and not plain.jit and "jit=True" in repr(compiled)
     assert "External" in str(compiled._nlpsol.get_function("nlp_hess_l"))
-    assert len(runs) == 1
+    assert "External" in str(compiled._gamma) and "External" in str(compiled._phi_num)
+    assert len(runs) == 1  # one library: the solver's functions, Gamma and the model step
     u_plain, u_compiled = _voltages(plain), _voltages(compiled)
     assert np.ptp(u_plain) > 1.0  # the episode moves the beam: the comparison means something
     assert_array_equal(u_compiled, u_plain)
