@@ -151,4 +151,5 @@ def compiled_nlpsol(
     own = [solver.oracle(), *(solver.get_function(f) for f in solver.get_function())]
     library = str(_library(ca, [*own, *functions], name))
     rest = {k: v for k, v in options.items() if k != "expand"}
-    return ca.nlpsol(name, plugin, library, rest), [ca.external(f.name(), library) for f in functions]
+    compiled = [ca.external(f.name(), library) for f in functions]
+    return ca.nlpsol(name, plugin, library, rest), compiled
