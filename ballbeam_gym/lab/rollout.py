@@ -192,11 +192,18 @@ def _policy_name(policy: Any) -> str:
     return str(getattr(policy, "name", type(policy).__name__))
 
 
-def _diagnostics(policy: Any, state: Any) -> dict[str, np.ndarray] | None:
+def _diagnostics(
+    policy: Any, state: Any, keep: set[str] | None = None
+) -> dict[str, np.ndarray] | None:
+    """The policy's state columns by name (those in ``keep``, default all but ``initialised``)."""
     fields = getattr(policy, "state_fields", None)
     if fields is None or not isinstance(state, np.ndarray) or state.ndim != 2:
         return None
-    return {name: state[:, i] for i, name in enumerate(fields) if name != "initialised"}
+    return {
+        name: state[:, i]
+        for i, name in enumerate(fields)
+        if name != "initialised" and (keep is None or name in keep)
+    }
 
 
 def rollout(
@@ -342,10 +349,6 @@ def rollout_batch(
     stop = base.params.x3_stop
     keep_diag = None if diagnostics is None else set(diagnostics)
 
-    def diag_now(state: Any) -> dict[str, np.ndarray]:
-        columns = _diagnostics(policy, state) or {}
-        return {k: v.copy() for k, v in columns.items() if keep_diag is None or k in keep_diag}
-
     horizon = round(base.episode_seconds / base.dt)
     capacity = horizon // record_every + n + 2  # every kept sample, plus one per ending row
     width = base.single_observation_space.shape[0] if observations else 0
@@ -366,11 +369,10 @@ def rollout_batch(
         stop_buf[m] = on_stop
 
     def record_diagnostics(m: int, state: Any) -> None:
-        for key, value in (_diagnostics(policy, state) or {}).items():
-            if keep_diag is None or key in keep_diag:
-                if key not in diag_buf:
-                    diag_buf[key] = np.zeros((capacity, n))
-                diag_buf[key][m] = value
+        for key, value in (_diagnostics(policy, state, keep_diag) or {}).items():
+            if key not in diag_buf:
+                diag_buf[key] = np.zeros((capacity, n))
+            diag_buf[key][m] = value
 
     active = np.ones(n, dtype=bool)
     length = np.zeros(n, dtype=np.int64)
