@@ -361,13 +361,15 @@ def suites_section(repeats: int) -> None:
     start = time.perf_counter()
     for spec in compiled:
         registry.make(spec.split(":")[0], jit=True)  # compiles, or loads from the cache
-    print(f"| compiling {' '.join(nmpcs)} (once, cached) | {time.perf_counter() - start:.0f} |")
+    compile_s = time.perf_counter() - start
+    print(f"| compiling {' '.join(nmpcs)} (once, cached) | {compile_s:.0f} |")
     total = suite_wall_time(fast, "test")
     print(f"| {' '.join(fast)} | {total:.0f} |")
     t = suite_wall_time(compiled, "test")
     total += t
     print(f"| {' '.join(compiled)} | {t:.0f} |")
     print(f"| all built-in policies | {total:.0f} |")
+    print(f"| all built-in policies, the compile included | {total + compile_s:.0f} |")
     print("| the oracle | stored (ballbeam_gym/lab/oracle_results/test.json) |")
     print()
 
