@@ -121,17 +121,14 @@ def policies_section(repeats: int) -> None:
         "| median of all calls (us) | multiply-accumulates per decision |"
     )
     print("|---|---|---|---|---|---|")
-    names = registry.families()
+    # (row, registered name, options): each family's first seed, and the NMPC interpreted and on
+    # compiled code (which compiles once)
+    rows = [(n, n, {"seed": s[0]} if (s := registry.family_seeds(n)) else {})
+            for n in registry.families()]  # fmt: skip
     if importlib.util.find_spec("casadi") is not None:
-        names += ["nmpc", "nmpc:jit=True"]  # interpreted, and on compiled code (compiles once)
-    for name in _bar(names, "policies"):
-        seeds = registry.family_seeds(name) if ":" not in name else ()
-        if seeds:
-            policy = registry.make(name, seed=seeds[0])
-        elif name == "nmpc:jit=True":
-            policy = registry.make("nmpc", jit=True)
-        else:
-            policy = registry.make(name)
+        rows += [("nmpc", "nmpc", {}), ("nmpc:jit=True", "nmpc", {"jit": True})]
+    for label, name, options in _bar(rows, "policies"):
+        policy = registry.make(name, **options)
         period = getattr(policy, "hold", None) or round(
             getattr(policy, "control_period", 0.001) / 0.001
         )
@@ -139,7 +136,7 @@ def policies_section(repeats: int) -> None:
         weights = getattr(policy, "weights", None)
         macs = sum(int(w.size) for w, _ in weights) if weights else "NLP solve"
         print(
-            f"| {name} | {period} ms | {cost['decision_us']:.1f} | {cost['p99_decision_us']:.1f} "
+            f"| {label} | {period} ms | {cost['decision_us']:.1f} | {cost['p99_decision_us']:.1f} "
             f"| {cost['all_us']:.1f} | {macs} |"
         )
     print()
