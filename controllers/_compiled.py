@@ -3,10 +3,10 @@
 CasADi evaluates an expanded NLP's functions (the cost, the constraints, their Jacobian and the
 Lagrangian's Hessian) on its virtual machine; for :class:`~ballbeam_gym.controllers.nmpc.NMPC`
 that is three quarters of a solve. :func:`compiled_nlpsol` writes those functions out as C
-(what ``Function.generate_dependencies`` writes), and any other functions of the problem beside them
+(what ``Function.generate_dependencies`` writes), and other functions of the problem beside them
 (the NMPC's estimator's Gamma and its model step), compiles them into one shared library and
-builds the same solver on it (``nlpsol(name, plugin, "library.so")``). The generated code performs the virtual
-machine's operations in its order, and the C compiler is called without ``-ffast-math`` (no
+builds the same solver on it (``nlpsol(name, plugin, "library.so")``). The generated code
+performs the virtual machine's operations in its order, and the C compiler is called without ``-ffast-math`` (no
 reassociation, no fused multiply-adds on a baseline x86-64 target), so the solver's iterates are
 the same numbers: the NMPC's voltages were equal to the bit over a 4000-step episode on this
 project's machine (``tests/test_nmpc_compiled.py`` compares them on every run).
@@ -36,6 +36,7 @@ import shlex
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -127,7 +128,12 @@ def _library(ca: Any, functions: list[Any], name: str) -> Path:
 
 
 def compiled_nlpsol(
-    ca: Any, solver: Any, name: str, plugin: str, options: dict[str, Any], functions: Any = ()
+    ca: Any,
+    solver: Any,
+    name: str,
+    plugin: str,
+    options: dict[str, Any],
+    functions: Sequence[Any] = (),
 ) -> tuple[Any, list[Any]]:
     """``solver`` rebuilt on compiled C (the same problem, plugin and options), and ``functions``.
 

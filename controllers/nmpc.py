@@ -144,15 +144,19 @@ class _Buffered:
     """A CasADi function evaluated through its ``FunctionBuffer``: NumPy arrays in, NumPy out.
 
     A call from Python converts every input and output between NumPy and CasADi matrices: 40-50
-    µs for a small function, about 130 µs of a solve of the default NMPC. Through the buffer the
-    function reads and writes arrays that live here, in place; the evaluation is the same (the
-    same numbers: tests/test_nmpc.py), for about 1 µs of overhead. Dense inputs and outputs only.
+    µs for a small function, about 130 µs of a solve of the default NMPC. Through a buffer the
+    function reads and writes arrays in place; the evaluation is the same (the same numbers:
+    tests/test_nmpc.py), for about 1 µs of overhead. Each thread has a buffer and arrays of its
+    own, so that one object serves threads that call it at once, as a CasADi call does. Dense
+    inputs and outputs only.
 
     Args:
         function: the CasADi function.
+        **fixed: inputs (by name) that every evaluation reads, written once per buffer (a
+            solver's bounds); the others start at 0 and keep the last value given.
     """
 
-    def __init__(self, function: Any) -> None:
+    def __init__(self, function: Any, **fixed: Any) -> None:
         for i in range(function.n_in()):
             if not function.sparsity_in(i).is_dense():
                 raise ValueError(f"{function.name()}: input {function.name_in(i)} is not dense")
@@ -160,45 +164,63 @@ class _Buffered:
             if not function.sparsity_out(i).is_dense():
                 raise ValueError(f"{function.name()}: output {function.name_out(i)} is not dense")
         self.function = function
-        #: The inputs by name, as the next evaluation reads them (the buffer holds their memory:
-        #: write into them, :meth:`set`, never replace them).
-        self.inputs = MappingProxyType(
-            {function.name_in(i): np.zeros(function.nnz_in(i)) for i in range(function.n_in())}
-        )
-        #: The outputs by name, as the last evaluation wrote them (overwritten by the next).
-        self.outputs = MappingProxyType(
-            {function.name_out(i): np.zeros(function.nnz_out(i)) for i in range(function.n_out())}
-        )
-        self._buffer, self._trigger = function.buffer()
-        for i, array in enumerate(self.inputs.values()):
-            self._buffer.set_arg(i, memoryview(array))
-        for i, array in enumerate(self.outputs.values()):
-            self._buffer.set_res(i, memoryview(array))
+        self._fixed = {name: np.array(value, dtype=np.float64) for name, value in fixed.items()}
+        self._local = threading.local()
 
-    def set(self, **inputs: Any) -> None:
-        """Write ``inputs`` (by name) for the next evaluations."""
-        for name, value in inputs.items():
-            self.inputs[name][:] = value
+    def _thread(self) -> tuple[Mapping[str, np.ndarray], Mapping[str, np.ndarray], Any, Any]:
+        """This thread's ``(inputs, outputs, buffer, trigger)``, made at its first evaluation."""
+        try:
+            return self._local.state  # type: ignore[no-any-return]
+        except AttributeError:
+            pass
+        f = self.function
+        # read-only mappings: the buffer holds the arrays' memory, so they are written into,
+        # never replaced
+        inputs = MappingProxyType({f.name_in(i): np.zeros(f.nnz_in(i)) for i in range(f.n_in())})
+        outputs = MappingProxyType(
+            {f.name_out(i): np.zeros(f.nnz_out(i)) for i in range(f.n_out())}
+        )
+        for name, value in self._fixed.items():
+            inputs[name][:] = value
+        buffer, trigger = f.buffer()
+        for i, array in enumerate(inputs.values()):
+            buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(outputs.values()):
+            buffer.set_res(i, memoryview(array))
+        self._local.state = (inputs, outputs, buffer, trigger)
+        return self._local.state  # type: ignore[no-any-return]
+
+    @property
+    def inputs(self) -> Mapping[str, np.ndarray]:
+        """This thread's inputs by name, as its next evaluation reads them."""
+        return self._thread()[0]
+
+    @property
+    def outputs(self) -> Mapping[str, np.ndarray]:
+        """This thread's outputs by name, as its last evaluation wrote them."""
+        return self._thread()[1]
 
     def __call__(self, **inputs: Any) -> Mapping[str, np.ndarray]:
         """Evaluate with ``inputs`` (by name) set; the others keep their last values.
 
         Returns:
-            :attr:`outputs` (the arrays themselves: copy what must outlive the next call).
+            This thread's :attr:`outputs` (the arrays themselves, overwritten by its next call).
 
         Raises:
             RuntimeError: when the evaluation fails.
         """
-        self.set(**inputs)
-        self._trigger()
-        code = self._buffer.ret()
+        arrays, outputs, buffer, trigger = self._thread()
+        for name, value in inputs.items():
+            arrays[name][:] = value
+        trigger()
+        code = buffer.ret()
         if code != 0:
             raise RuntimeError(f"{self.function.name()} failed (return code {code})")
-        return self.outputs
+        return outputs
 
     def stats(self) -> dict[str, Any]:
-        """The statistics of the last evaluation (a solver's iterations and return status)."""
-        return dict(self._buffer.stats())
+        """The statistics of this thread's last evaluation (a solver's iterations and status)."""
+        return dict(self._thread()[2].stats())
 
 
 class NMPC(Controller):
@@ -707,8 +729,9 @@ class NMPC(Controller):
             )  # fmt: skip
         # Called through buffers: the bounds written once, the multipliers' starts left at 0 (as
         # a call that does not give them), Gamma's inputs and output as arrays.
-        self._solver = _Buffered(self._nlpsol)
-        self._solver.set(lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg)
+        self._solver = _Buffered(
+            self._nlpsol, lbx=self._lbw, ubx=self._ubw, lbg=self._lbg, ubg=self._ubg
+        )
         self._gamma_buffer = _Buffered(self._gamma)
 
     def _options(self, extra: Mapping[str, Any], structure: dict[str, Any]) -> dict[str, Any]:

@@ -428,12 +428,36 @@ def test_the_buffered_solver_and_gamma_give_what_casadis_calls_give():
     with pytest.raises(TypeError):
         ctrl._solver.inputs["x0"] = guess  # the buffer holds the arrays' memory: no replacing
     s = ca.MX.sym("s")
+    scaled = _Buffered(ca.Function("h", [s, ca.MX.sym("k")], [s * 3.0]), i1=5.0)
+    assert (scaled.inputs["i1"][0], scaled(i0=2.0)["o0"][0]) == (5.0, 6.0)  # a fixed input
     checked = _Buffered(ca.Function("f", [s], [s.attachAssert(s > 0, "s must be positive")]))
     assert checked(i0=2.0)["o0"][0] == 2.0
     with pytest.raises(RuntimeError, match="s must be positive"):
         checked(i0=-1.0)
     with pytest.raises(ValueError, match="not dense"):
         _Buffered(ca.Function("g", [s], [ca.jacobian(ca.vertcat(s, 1), s)]))
+
+
+def test_one_nmpc_serves_threads_that_call_it_at_once():
+    """Each thread has buffers of its own: concurrent rows get what they get one after the other."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    ctrl = NMPC(dt=0.02)
+    rng = np.random.default_rng(4)
+    starts = [[rng.uniform(0.1, 0.3), 0.0, rng.uniform(-0.05, 0.05), 0.0, 0.2] for _ in range(4)]
+
+    def episode(obs0):
+        obs, state, out = np.array(obs0), None, []
+        for _ in range(25):  # every call decides (dt = control period)
+            u, state = ctrl.predict(obs, state)
+            out.append(float(u[0]))
+            obs = obs + np.array([0.001, 0.0, 0.001 * np.sign(out[-1]), 0.0, 0.0])
+        return out
+
+    alone = [episode(o) for o in starts]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(episode, starts))
+    assert together == alone and len({a[-1] for a in alone}) == 4
 
 
 # --- closed loop ----------------------------------------------------------------------------------
