@@ -167,6 +167,14 @@ class _Buffered:
         self._fixed = {name: np.array(value, dtype=np.float64) for name, value in fixed.items()}
         self._local = threading.local()
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled (and copied) without the threads' buffers; each copy makes its own."""
+        return {k: v for k, v in self.__dict__.items() if k != "_local"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
+
     def _thread(self) -> tuple[Mapping[str, np.ndarray], Mapping[str, np.ndarray], Any, Any]:
         """This thread's ``(inputs, outputs, buffer, trigger)``, made at its first evaluation."""
         try:

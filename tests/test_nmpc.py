@@ -440,6 +440,8 @@ def test_the_buffered_solver_and_gamma_give_what_casadis_calls_give():
 
 def test_one_nmpc_serves_threads_that_call_it_at_once():
     """Each thread has buffers of its own: concurrent rows get what they get one after the other."""
+    import copy
+    import pickle
     from concurrent.futures import ThreadPoolExecutor
 
     ctrl = NMPC(dt=0.02)
@@ -458,6 +460,11 @@ def test_one_nmpc_serves_threads_that_call_it_at_once():
     with ThreadPoolExecutor(4) as pool:
         together = list(pool.map(episode, starts))
     assert together == alone and len({a[-1] for a in alone}) == 4
+    # and it pickles and copies (a process pool's arguments), each copy with buffers of its own
+    for copied in (pickle.loads(pickle.dumps(ctrl)), copy.deepcopy(ctrl)):
+        assert copied._solver._local is not ctrl._solver._local
+        ctrl = copied
+        assert episode(starts[0]) == alone[0]
 
 
 # --- closed loop ----------------------------------------------------------------------------------
