@@ -163,6 +163,11 @@ class _Buffered:
         for i in range(function.n_out()):
             if not function.sparsity_out(i).is_dense():
                 raise ValueError(f"{function.name()}: output {function.name_out(i)} is not dense")
+        unknown = sorted(set(fixed) - set(function.name_in()))
+        if unknown:
+            raise ValueError(
+                f"{function.name()} has no input {unknown}; it has {function.name_in()}"
+            )
         self.function = function
         self._fixed = {name: np.array(value, dtype=np.float64) for name, value in fixed.items()}
         self._local = threading.local()

@@ -430,6 +430,8 @@ def test_the_buffered_solver_and_gamma_give_what_casadis_calls_give():
     s = ca.MX.sym("s")
     scaled = _Buffered(ca.Function("h", [s, ca.MX.sym("k")], [s * 3.0]), i1=5.0)
     assert (scaled.inputs["i1"][0], scaled(i0=2.0)["o0"][0]) == (5.0, 6.0)  # a fixed input
+    with pytest.raises(ValueError, match=r"h has no input \['k'\]; it has \['i0', 'i1'\]"):
+        _Buffered(scaled.function, k=1.0)
     checked = _Buffered(ca.Function("f", [s], [s.attachAssert(s > 0, "s must be positive")]))
     assert checked(i0=2.0)["o0"][0] == 2.0
     with pytest.raises(RuntimeError, match="s must be positive"):
