@@ -157,12 +157,12 @@ class _Buffered:
     """
 
     def __init__(self, function: Any, **fixed: Any) -> None:
-        for i in range(function.n_in()):
-            if not function.sparsity_in(i).is_dense():
-                raise ValueError(f"{function.name()}: input {function.name_in(i)} is not dense")
-        for i in range(function.n_out()):
-            if not function.sparsity_out(i).is_dense():
-                raise ValueError(f"{function.name()}: output {function.name_out(i)} is not dense")
+        f = function
+        for kind, names, sparsity in (("input", f.name_in(), f.sparsity_in),
+                                      ("output", f.name_out(), f.sparsity_out)):  # fmt: skip
+            sparse = [name for i, name in enumerate(names) if not sparsity(i).is_dense()]
+            if sparse:
+                raise ValueError(f"{f.name()}: {kind} {sparse[0]} is not dense")
         unknown = sorted(set(fixed) - set(function.name_in()))
         if unknown:
             raise ValueError(
@@ -930,26 +930,17 @@ class NMPC(Controller):
         return float(out[0]), [float(v) for v in out[1:]]
 
     def _row(self, obs: list[float], state: list[float]) -> tuple[Any, ...]:
-        """One env step of one row, on floats: hold, or estimate, solve and hold anew."""
-        row = list(state)
-        w0 = self._window
-        row[w0] += 1.0
-        row[w0 + 1] += obs[0]
-        row[w0 + 2] += obs[1]
-        row[w0 + 3] += obs[3]
-        if row[0] > 0.5 and row[1] > 0.5:  # initialised, and a hold count left
-            row[1] -= 1.0
-            return (row[2], *row)
-        with _signals_after_solve():
-            return self._decide(obs, row)
+        """One env step of one row: :meth:`_act` on a batch of one, as ``(u, *row)`` floats."""
+        u, rows = self._act(np.array([obs], dtype=np.float64), np.array([state], dtype=np.float64))
+        return (float(u[0]), *rows[0].tolist())
 
     def _decide(self, obs: list[float], row: list[float]) -> tuple[Any, ...]:
         """A decision of one row whose window already holds this step's sample: ``(u, *row)``.
 
         Every CasADi call of a decision (the estimate, the guess, the solve, its solution) must
         run inside :func:`_signals_after_solve`, not the solve alone: a CasADi call outside the
-        hold may drop a Ctrl-C. The callers hold the signals, :meth:`_act` once for all the
-        rows that decide at a step.
+        hold may drop a Ctrl-C. :meth:`_act` holds the signals once for all the rows that decide
+        at a step.
         """
         x1, x2, x3, x4, y_d = obs[:5]
         f = self.state_fields
@@ -993,9 +984,10 @@ class NMPC(Controller):
         return min(max(u, -self.u_max), self.u_max) if math.isfinite(u) else 0.0
 
     def _act(self, obs: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A batch: the holding rows at once, the deciding ones one after the other.
+        """A batch; one observation is a batch of one (:meth:`_row`).
 
-        The held rows' window sums and counts are :meth:`_row`'s on floats, in NumPy.
+        The window's sums and the hold counts of every row at once, then the deciding rows one
+        after the other (:meth:`_decide`).
         """
         rows = np.array(rows, dtype=np.float64)
         w0 = self._window
