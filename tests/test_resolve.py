@@ -432,3 +432,37 @@ def test_rl_zoo_run_folder_made_by_rl_zoo(zoo_run):
     assert_allclose(actions.reshape(-1), expected.reshape(-1), atol=1e-6)
     with pytest.raises(PolicySpecError, match=r"best_model\.zip"):
         resolve_policy(f"{zoo_run}:model=best")  # --eval-freq -1: RL Zoo kept no best model
+
+
+def test_compare_ranks_every_kind_of_spec_as_a_subprocess_on_the_default_executor(
+    policy_module, ppo_zip, zoo_run, tmp_path
+):
+    """``ballbeam-compare`` as a user runs it (a subprocess, the default process pool of up to 2
+    workers) with a built-in, a module:attr, an SB3 zip and an RL Zoo folder in one table: it
+    finishes (a user's SB3 model once hung the default executor) and ranks each of them."""
+    import csv
+    import importlib
+
+    folder = str(Path(importlib.import_module(policy_module).__file__).parent)
+    out = tmp_path / "mine"
+    command = [
+        sys.executable, "-m", "ballbeam_gym.lab", "compare", "--suite", "paper", "--seconds", "1",
+        "--policy", "lqr", f"mine={policy_module}:make", f"z={ppo_zip}:frame_skip=20",
+        f"zoo={zoo_run}", "--out", str(out), "--no-figures", "--no-timing",
+    ]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([folder, str(ROOT)])}
+    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    with (out / "scorecard.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(r["policy"] for r in rows) == ["lqr", "mine", "z", "zoo"]
+    assert {r["episodes"] for r in rows} == {"8"}
+    record = json.loads((out / "run.json").read_text())
+    kinds = {p["label"]: p["kind"] for p in record["policies"]}
+    assert kinds == {"lqr": "builtin", "mine": "object", "z": "sb3", "zoo": "zoo"}
+    assert record["complete"] is True
+    from ballbeam_gym.lab.executors import default_jobs
+
+    assert (record["arguments"]["executor"], record["arguments"]["jobs"]) == (
+        "process", min(2, default_jobs())
+    )  # fmt: skip
